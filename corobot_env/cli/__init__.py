@@ -32,25 +32,41 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every sub-command whose module is installed."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every sub-command whose module is installed.
+
+    Args:
+        command: import only this sub-command's module (the others get their one-line help
+            and no arguments), so ``corobot fuse …`` does not pay for torch, numba or matplotlib
+            imports of other stages; ``""`` imports none (``corobot --help``); None imports all.
+    """
     parser = argparse.ArgumentParser(prog="corobot", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"corobot-env {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         if importlib.util.find_spec(module_name) is None:
             continue
-        module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=help_text, description=help_text)
-        module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        if command is None or command == name:
+            module = importlib.import_module(module_name)
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
     return parser
+
+
+def _command_of(argv: Sequence[str]) -> str:
+    """The sub-command named by ``argv`` (its first positional word), or "" when none is."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else ""
+    return ""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``corobot`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_command_of(words))
+    args = parser.parse_args(words)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 1
