@@ -3,9 +3,12 @@
 A suite proves every scenario reachable on the **truth** inflated by its ``inflation_m``; a
 planner on the prior map sees the prior's surface instead (the implicit terrain's isosurface,
 ``isolevel`` from the returns) and keeps its own margin from it. :func:`prior_reachability`
-runs the same 8-connected grid search (:func:`corobot_env.worlds.search.shortest_path`) on
-cells whose prior-map distance is at least ``margin_m``, over the scenario's box, so a benchmark
-report can tell "the planner failed" from "no path exists at that margin on that map".
+runs the 8-connected grid search of the worlds package on the prior map
+(:class:`corobot_env.worlds.prior_reach.PriorGrid`: 0.1 m cells whose prior distance is at
+least ``margin_m``, inside observed free space, over the whole world), so a benchmark report
+can tell "the planner failed" from "no path exists at that margin on that map". Suites with
+``map_access="prior"`` are generated so that every scenario passes at their ``prior_margin_m``
+(footprint + d_s + the grid's discretisation slack).
 
 Run ``python -m corobot_env.evaluation.diagnose campus-easy 0.31 0.41`` for a table.
 """
@@ -17,9 +20,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from corobot_env.worlds import search
+from corobot_env.worlds.prior_reach import PRIOR_RES_M, PriorGrid
 
 
 @dataclass(frozen=True)
@@ -33,37 +34,39 @@ class Reachability:
 
 
 def prior_reachability(
-    world: Any, suite: Any, margin_m: float, *, res_m: float = 0.1, border_m: float = 8.0
+    world: Any, suite: Any, margin_m: float, *, res_m: float = PRIOR_RES_M
 ) -> list[Reachability]:
-    """Per scenario, the grid shortest path on cells with prior distance ≥ ``margin_m`` (m)."""
-    prior = world.prior()
-    out = []
-    for sc in suite.scenarios:
-        start, goal = np.asarray(sc.start[:2]), np.asarray(sc.goal)
-        lo = np.floor((np.minimum(start, goal) - border_m) / res_m) * res_m
-        hi = np.maximum(start, goal) + border_m
-        shape = tuple(int(x) for x in np.ceil((hi - lo) / res_m))
-        centres = lo + (np.moveaxis(np.indices(shape), 0, -1) + 0.5) * res_m
-        q = np.concatenate([centres, np.zeros(shape + (1,))], axis=-1)
-        trav = np.asarray(prior.distance(q)) >= margin_m
-        trav &= np.asarray(world.in_free_space(centres))
-        (i0, j0), (i1, j1) = (np.floor((p - lo) / res_m).astype(int) for p in (start, goal))
-        length, _ = search.shortest_path(trav, (int(i0), int(j0)), (int(i1), int(j1)), res_m)
-        out.append(Reachability(sc.id, margin_m, length, sc.shortest_m))
-    return out
+    """Per scenario, the grid shortest path (m) on cells with prior distance ≥ ``margin_m`` (m)."""
+    grid = PriorGrid.of(world, res_m)
+    return [
+        Reachability(
+            sc.id, margin_m, grid.shortest_m(sc.start[:2], sc.goal, margin_m), sc.shortest_m
+        )
+        for sc in suite.scenarios
+    ]
 
 
 def main(argv: list[str]) -> int:
     """``diagnose SUITE MARGIN [MARGIN …]``: print reachable counts per margin."""
     from corobot_env.worlds import load_suite, load_world
 
+    if len(argv) < 2:
+        print("usage: python -m corobot_env.evaluation.diagnose SUITE MARGIN [MARGIN ...]")
+        return 2
     suite = load_suite(argv[0])
     world = load_world(suite.world)
+    print(
+        f"{suite.name}: proved at inflation {suite.inflation_m} m (truth), prior margin "
+        f"{suite.prior_margin_m} m (prior map)"
+    )
     for margin in (float(m) for m in argv[1:]):
         rows = prior_reachability(world, suite, margin)
         ok = [r for r in rows if math.isfinite(r.prior_shortest_m)]
+        test = [r for r, s in zip(rows, suite.scenarios, strict=True) if s.split == "test"]
+        n_test = sum(math.isfinite(r.prior_shortest_m) for r in test)
         print(
-            f"{suite.name}: margin {margin:.2f} m on the prior map: {len(ok)}/{len(rows)} reachable"
+            f"{suite.name}: margin {margin:.2f} m on the prior map: {len(ok)}/{len(rows)} "
+            f"reachable ({n_test}/{len(test)} of the test split)"
         )
         for r in rows:
             print(

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 from corobot_env import __version__
 
 #: Bump when a change in the world-building code changes what a built world holds.
-CODE_VERSION = 2
+CODE_VERSION = 3
 ENV_VAR = "COROBOT_CACHE_DIR"
 
 T = TypeVar("T")

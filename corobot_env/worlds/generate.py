@@ -1,18 +1,22 @@
 """Seeded generation and re-proof of the shipped scenario suites.
 
 ``corobot worlds suites --world freiburg-campus --seed 0 --out corobot_env/worlds/suites/``
-writes ``campus-easy.json``, ``campus-hard.json`` and ``thesis.json``. Every scenario is proved
-on the world's truth inflated by ``inflation_m`` (footprint circumscribed radius + safety
-margin) inside observed free space: start and goal are traversable and ``shortest_m`` is the
-8-connected grid shortest path (:mod:`.search`). The search runs on a window around start and
-goal; a path of length L lies inside the disc of radius L/2 about the midpoint (the ellipse
-``|p−s| + |p−g| ≤ L`` does), so when the window holds that disc the window's shortest path
-is the world's. Otherwise the window grows until it does.
+writes ``campus-easy.json``, ``campus-hard.json`` and ``thesis.json``. The margins are the
+shared ones (:mod:`corobot_env.core.margins`), recorded in each suite:
+
+- ``inflation_m`` = footprint circumscribed radius + ``SAFETY_DISTANCE_M`` (d_s). Every
+  scenario is proved on the world's truth inflated by it inside observed free space: start and
+  goal are traversable and ``shortest_m`` is the 8-connected grid shortest path
+  (:func:`.search.windowed_shortest_path`, exact for the whole grid).
+- ``prior_margin_m`` = the same + :data:`.prior_reach.PRIOR_SLACK_M` (grid discretisation).
+  For suites with ``map_access="prior"`` every scenario is also reachable on the prior map
+  (:class:`.prior_reach.PriorGrid`) with every centre at least that far from the prior's
+  surface, so a planner that keeps d_s + footprint from the prior map can reach it.
 
 - ``campus-easy``: straight distance 5–15 m, shortest/straight ≤ 1.3.
 - ``campus-hard``: straight distance 5–25 m, shortest/straight > 1.3 (detours); at least half
-  of them pass a narrow passage (a path cell with clearance < ``inflation_m + 0.25`` m, i.e.
-  a gap narrower than about 1.2 m).
+  of them pass a narrow passage (:func:`.passages.narrowest_gap_m`: away from start and goal,
+  the path runs between obstacles on both sides less than ``NARROW_GAP_M`` = 1.2 m apart).
 - ``thesis``: B = A + (−10, −10) m NED (the thesis's closed loop), with B reachable and the
   straight segment A→B blocked (detour ≥ 3 %). The test scenario is the candidate A nearest
   the log's first pose (the NED origin, where the thesis starts); the train scenarios are
@@ -29,15 +33,15 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.worlds import search
 from corobot_env.worlds.errors import WorldError
+from corobot_env.worlds.passages import NARROW_GAP_M, narrowest_gap_m
+from corobot_env.worlds.prior_reach import PRIOR_SLACK_M, PriorGrid
 from corobot_env.worlds.sampling import cell_centre, random_traversable_cell
-from corobot_env.worlds.scenarios import Scenario, Suite
+from corobot_env.worlds.scenarios import Scenario, Suite, required_margin_m
 from corobot_env.worlds.world import World
 
-#: Safety margin added to the footprint's circumscribed radius for the proofs, m.
-SAFETY_MARGIN_M = 0.15
-NARROW_EXTRA_M = 0.25
 THESIS_OFFSET_NE = (-10.0, -10.0)
 #: A thesis scenario's detour must be at least this (shortest / straight): the obstacle really
 #: blocks the line instead of grazing its inflation.
@@ -55,10 +59,13 @@ class Proof:
 
 
 def inflation_m() -> float:
-    """The Corobot's footprint circumscribed radius + :data:`SAFETY_MARGIN_M`, m."""
-    from corobot_env.envs.kinematics import DiffDriveParams
+    """The Corobot's footprint circumscribed radius + ``SAFETY_DISTANCE_M`` (d_s), m (0.4086)."""
+    return required_margin_m()
 
-    return round(DiffDriveParams().footprint_radius_m + SAFETY_MARGIN_M, 4)
+
+def prior_margin_m() -> float:
+    """:func:`inflation_m` + the prior grid's discretisation slack, m, from the prior surface."""
+    return round(inflation_m() + PRIOR_SLACK_M, 4)
 
 
 def prove(world: World, inflation: float, start_ne: Any, goal_ne: Any) -> Proof | None:
@@ -70,23 +77,11 @@ def prove(world: World, inflation: float, start_ne: Any, goal_ne: Any) -> Proof 
     if not all(0 <= c[0] < h and 0 <= c[1] < w and trav[c] for c in (s, g)):
         return None
     res = world.resolution_m
-    half = 0.675 * math.hypot(g[0] - s[0], g[1] - s[1]) + 2.0 / res  # cells: ratio 1.35 fits
-    while True:
-        mid = ((s[0] + g[0]) / 2.0, (s[1] + g[1]) / 2.0)
-        lo = (max(0, math.floor(mid[0] - half)), max(0, math.floor(mid[1] - half)))
-        hi = (min(h, math.ceil(mid[0] + half) + 1), min(w, math.ceil(mid[1] + half) + 1))
-        sub = trav[lo[0] : hi[0], lo[1] : hi[1]]
-        length, cells = search.shortest_path(
-            sub, (s[0] - lo[0], s[1] - lo[1]), (g[0] - lo[0], g[1] - lo[1]), res
-        )
-        whole = lo == (0, 0) and hi == (h, w)
-        if math.isfinite(length) and (whole or 0.5 * length / res <= half - 1):
-            cells = cells + np.asarray(lo)
-            clear = np.sqrt(world.clearance_sq[cells[:, 0], cells[:, 1]].min()) * res
-            return Proof(length, cells, float(clear))
-        if whole:
-            return None
-        half = max(2.0 * half, 0.5 * length / res + 2) if math.isfinite(length) else 2.0 * half
+    length, cells = search.windowed_shortest_path(trav, (s[0], s[1]), (g[0], g[1]), res)
+    if not math.isfinite(length):
+        return None
+    clear = np.sqrt(world.clearance_sq[cells[:, 0], cells[:, 1]].min()) * res
+    return Proof(length, cells, float(clear))
 
 
 def _draw_pairs(
@@ -118,30 +113,57 @@ def _scenario(
     )
 
 
+def prior_reachable(world: World, start_ne: Any, goal_ne: Any) -> bool:
+    """True when the pair is connected on the prior map at :func:`prior_margin_m`."""
+    return PriorGrid.of(world).connected(start_ne, goal_ne, prior_margin_m())
+
+
 def campus_scenarios(
-    world: World, rng: np.random.Generator, kind: str, n_train: int, n_test: int
+    world: World,
+    rng: np.random.Generator,
+    kind: str,
+    n_train: int,
+    n_test: int,
+    *,
+    map_access: str = "prior",
+    narrow_ids: list[str] | None = None,
 ) -> list[Scenario]:
-    """``easy`` or ``hard`` scenarios (see the module docstring), drawn from ``rng``."""
+    """``easy`` or ``hard`` scenarios (see the module docstring), drawn from ``rng``.
+
+    With ``map_access="prior"`` every pair is also reachable on the prior map. The ids of hard
+    scenarios that pass a narrow passage are appended to ``narrow_ids`` when given.
+    """
     inflation = inflation_m()
     distance = (5.0, 15.0) if kind == "easy" else (5.0, 25.0)
     out: list[Scenario] = []
-    narrow_needed = (n_train + n_test + 1) // 2 if kind == "hard" else 0
+    narrow: list[str] = []
+    need_narrow = (n_train + n_test + 1) // 2 if kind == "hard" else 0
     for start, goal in _draw_pairs(world, inflation, rng, distance):
+        if map_access == "prior" and not prior_reachable(world, start, goal):
+            continue
         proof = prove(world, inflation, start, goal)
         if proof is None:
             continue
         ratio = proof.shortest_m / float(np.hypot(*(goal - start)))
         if (kind == "easy") != (ratio <= 1.3):
             continue
-        narrow = proof.min_clearance_m < inflation + NARROW_EXTRA_M
-        if kind == "hard" and not narrow and len(out) >= n_train + n_test - narrow_needed:
+        is_narrow = (
+            kind == "hard" and narrowest_gap_m(world, proof.cells, start, goal) < NARROW_GAP_M
+        )
+        if (
+            kind == "hard"
+            and not is_narrow
+            and len(out) - len(narrow) >= n_train + n_test - need_narrow
+        ):
             continue
-        narrow_needed -= int(narrow and kind == "hard")
         k = len(out)
         split = "train" if k < n_train else "test"
         yaw = float(rng.uniform(-math.pi, math.pi))
         out.append(_scenario(f"{kind}-{split}-{k:03d}", split, start, yaw, goal, proof))
+        narrow += [out[-1].id] if is_narrow else []
         if len(out) == n_train + n_test:
+            if narrow_ids is not None:
+                narrow_ids.extend(narrow)
             return out
     raise WorldError(f"world {world.meta.name}: found only {len(out)} {kind} scenarios")
 
@@ -172,7 +194,7 @@ def thesis_scenarios(world: World, n_train: int, spacing_m: float = 5.0) -> list
             np.hypot(*(a - s.start[:2])) < spacing_m for s in out
         ):
             continue
-        if search.segment_is_clear(trav, ia + 0.5, ib + 0.5):
+        if search.segment_is_clear(trav, ia + 0.5, ib + 0.5) or not prior_reachable(world, a, b):
             continue
         proof = prove(world, inflation, a, b)
         if proof is None or proof.shortest_m < THESIS_MIN_RATIO * float(np.hypot(*offset)):
@@ -188,17 +210,24 @@ def thesis_scenarios(world: World, n_train: int, spacing_m: float = 5.0) -> list
     return out
 
 
-def make_suite(world: World, name: str, scenarios: list[Scenario], extra: dict[str, Any]) -> Suite:
-    """Wrap proved scenarios into a suite of ``world``."""
+def make_suite(
+    world: World,
+    name: str,
+    scenarios: list[Scenario],
+    extra: dict[str, Any],
+    map_access: str = "prior",
+) -> Suite:
+    """Wrap proved scenarios into a suite of ``world`` (prior margin recorded for ``prior``)."""
     return Suite(
         world=world.meta.name,
         world_hash=world.meta.world_hash,
         anchor=world.meta.anchor,
         inflation_m=inflation_m(),
-        map_access="prior",
+        map_access=map_access,
         scenarios=tuple(scenarios),
         name=name,
         extra=extra,
+        prior_margin_m=prior_margin_m() if map_access == "prior" else None,
     )
 
 
@@ -214,12 +243,20 @@ def generate_suites(
     written = []
     for k, name in enumerate(wanted):
         rng = np.random.default_rng([seed, k])
-        gen = {"command": cmd, "seed": seed, "safety_margin_m": SAFETY_MARGIN_M}
+        gen: dict[str, Any] = {
+            "command": cmd,
+            "seed": seed,
+            "safety_distance_m": SAFETY_DISTANCE_M,
+            "prior_slack_m": PRIOR_SLACK_M,
+        }
         if name == "thesis":
             scen = thesis_scenarios(world, n_train=8)
             extra = {"generator": gen, "notes": THESIS_NOTES}
         elif name in ("campus-easy", "campus-hard"):
-            scen = campus_scenarios(world, rng, name.split("-")[1], 30, 10)
+            narrow: list[str] = []
+            scen = campus_scenarios(world, rng, name.split("-")[1], 30, 10, narrow_ids=narrow)
+            if name == "campus-hard":
+                gen["narrow_passage"] = {"gap_below_m": NARROW_GAP_M, "ids": narrow}
             extra = {"generator": gen}
         else:
             raise WorldError(f"unknown suite {name!r}; generated: campus-easy, campus-hard, thesis")
@@ -233,7 +270,8 @@ THESIS_NOTES = (
     "origin of its own log; on this campus B = origin + (-10, -10) lies on the fence line west "
     "of the start, so A is the lattice point (0.5 m) nearest the NED origin (the first pose of "
     "the Freiburg log) whose B is traversable, reachable, and whose straight segment A-B "
-    "crosses the inflated truth with a detour of at least 3 %. Train scenarios: further such A, "
+    "crosses the inflated truth with a detour of at least 3 %, and that is reachable on the prior "
+    "map at prior_margin_m. Train scenarios: further such A, "
     "at least 5 m apart."
 )
 
@@ -243,9 +281,15 @@ def verify_suite(suite: Suite, world: World | None = None) -> dict[str, Any]:
     from corobot_env.worlds.load import load_world
 
     world = world or load_world(suite.world)
+    margin = suite.prior_margin_m
     rows = []
     for s in suite.scenarios:
         proof = prove(world, suite.inflation_m, s.start[:2], s.goal)
         ok = proof is not None and abs(proof.shortest_m - s.shortest_m) <= 1e-3
-        rows.append({"id": s.id, "proved": bool(ok), "shortest_m": s.shortest_m})
+        row: dict[str, Any] = {"id": s.id, "proved": bool(ok), "shortest_m": s.shortest_m}
+        if margin is not None:
+            prior_ok = PriorGrid.of(world).connected(s.start[:2], s.goal, margin)
+            row["prior_reachable"] = prior_ok
+            row["proved"] = row["proved"] and prior_ok
+        rows.append(row)
     return {"suite": suite.name, "all_proved": all(r["proved"] for r in rows), "scenarios": rows}

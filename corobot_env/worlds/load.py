@@ -50,8 +50,12 @@ class WorldParams:
         resolution_m: truth grid cell, m (fine: the truth is not inflated).
         band_m: (lo, hi) heights above the LIDAR, m, of returns that are obstacles (excludes
             ground hits of a pitched scanner; a planar log's returns are all at 0).
-        max_carve_m: rays are carved free up to this range, m (the UTM-30LX's guaranteed
-            30 m; longer returns still count as obstacles).
+        max_carve_m: override of the carving range, m: returned rays are carved free up to
+            this range (longer returns still count as obstacles). None (default): the
+            logging sensor's range, so every returned ray is carved up to its return (a log's
+            no-return threshold ``LaserScans.range_max``, e.g. 81.9 m for the Freiburg SICK
+            LMS; a ``CLOUD.npz`` records no sensor range, so its returns are carved in full).
+            No-return beams are never carved (see :mod:`.truth`).
         close_cells: gaps between diverging rays up to ``2·close_cells`` cells are filled.
         margin_m: border around the returns' bounding box, m.
         crop_ne: optional ``(N min, N max, E min, E max)`` box, m NED: keep only returns and
@@ -66,7 +70,7 @@ class WorldParams:
 
     resolution_m: float = 0.05
     band_m: tuple[float, float] = (-0.2, 1.0)
-    max_carve_m: float = 30.0
+    max_carve_m: float | None = None
     close_cells: int = 2
     margin_m: float = 1.0
     crop_ne: tuple[float, float, float, float] | None = None
@@ -78,6 +82,8 @@ class WorldParams:
     def __post_init__(self) -> None:
         for name in ("resolution_m", "max_carve_m"):
             value = getattr(self, name)
+            if value is None and name == "max_carve_m":
+                continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise WorldError(f"world parameter {name} must be a number > 0, got {value!r}")
         if not 0.005 <= self.resolution_m <= 1.0:
@@ -133,7 +139,7 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
     if world is None:  # entries are content-addressed: one World per key and process suffices
         world = cache.cached(
             entry,
-            lambda: build_world(_cloud(kind, path, name, p), p, name, source, kind, data_hash),
+            lambda: _build(kind, path, name, p, source, data_hash),
             _save,
             World.load,
         )
@@ -150,7 +156,7 @@ def load_cloud(name_or_path: str | os.PathLike[str], **params: Any) -> PointClou
     p = WorldParams.from_kwargs({**_defaults(name_or_path), **params})
     if kind == "world":
         raise WorldError(f"world {path}: a saved world holds no cloud; pass its source instead")
-    return _cloud(kind, path, name, p)
+    return _cloud_and_range(kind, path, name, p)[0]
 
 
 def _save(world: World, path: Path) -> None:
@@ -207,10 +213,13 @@ def _rig_files(kind: str, name: str, p: WorldParams) -> list[Path]:
     return [shipped_rig_path(name)] if name in SHIPPED_LOGS else []
 
 
-def _cloud(kind: str, path: Path, name: str, p: WorldParams) -> PointCloud:
+def _cloud_and_range(
+    kind: str, path: Path, name: str, p: WorldParams
+) -> tuple[PointCloud, float | None]:
+    """The registered cloud and its logging LIDAR's no-return range, m (None: not recorded)."""
     if kind == "cloud":
         try:
-            return PointCloud.load(path)
+            return PointCloud.load(path), None
         except Exception as exc:  # LogError and friends, with the file named
             raise WorldError(f"world {path}: {exc}") from exc
     from corobot_env.fusion import SensorRig, fuse, read_log, register
@@ -224,11 +233,24 @@ def _cloud(kind: str, path: Path, name: str, p: WorldParams) -> PointCloud:
             warnings.simplefilter("ignore", UserWarning)  # synthetic-stamp notes of planar logs
             log = read_log(path)
             trajectory = fuse(log, rig, anchor=anchor)
-            return register(log, trajectory, rig)
+            sensor_range = None if log.scans is None else float(log.scans.range_max)
+            return register(log, trajectory, rig), sensor_range
     except WorldError:
         raise
     except Exception as exc:
         raise WorldError(f"world {path}: cannot build from this log ({exc})") from exc
+
+
+def _build(kind: str, path: Path, name: str, p: WorldParams, source: str, data_hash: str) -> World:
+    cloud, sensor_range = _cloud_and_range(kind, path, name, p)
+    return build_world(cloud, p, name, source, kind, data_hash, sensor_range_m=sensor_range)
+
+
+def carve_range_m(p: WorldParams, sensor_range_m: float | None) -> float:
+    """The range (m) returned rays are carved to: the override, else the sensor's, else inf."""
+    if p.max_carve_m is not None:
+        return float(p.max_carve_m)
+    return math.inf if sensor_range_m is None else float(sensor_range_m)
 
 
 def build_world(
@@ -238,8 +260,13 @@ def build_world(
     source: str = "",
     kind: str = "cloud",
     data_hash: str = "",
+    *,
+    sensor_range_m: float | None = None,
 ) -> World:
     """Build a world's truth from a registered cloud (NED m); see :mod:`.truth`.
+
+    ``sensor_range_m`` is the logging LIDAR's no-return range, m (None: unknown); returned rays
+    are carved up to :func:`carve_range_m` of it.
 
     Raises:
         WorldError: the cloud has no return inside the height band and crop box.
@@ -263,7 +290,8 @@ def build_world(
         hi = np.array([p.crop_ne[1], p.crop_ne[3]]) - 0.5 * p.resolution_m
     raster = truth.Raster.covering(lo, hi, p.resolution_m)
     occupied = truth.rasterize(raster, ne[obstacle])
-    carved = truth.carve_free(raster, origins[keep, :2], ne[keep], p.max_carve_m)
+    carve = carve_range_m(p, sensor_range_m)
+    carved = truth.carve_free(raster, origins[keep, :2], ne[keep], carve)
     free = truth.close_gaps(carved, occupied, p.close_cells)
     origin = np.asarray(raster.origin_ne)
     grid = OccupancyGrid2D(
@@ -283,6 +311,8 @@ def build_world(
         synthetic=tuple(cloud.synthetic),
         n_points=int(keep.sum()),
         n_scans=int(used.size),
+        sensor_range_m=sensor_range_m,
+        carve_range_m=None if math.isinf(carve) else carve,
     )
     return World(grid, squared_cells(occupied | ~free), cloud.scan_origin[used, :2].copy(), meta)
 

@@ -17,7 +17,14 @@ import numpy.typing as npt
 
 from corobot_env.worlds.errors import WorldError
 from corobot_env.worlds.sampling import draw_partner, draw_start_goal
-from corobot_env.worlds.scenarios import Scenario, Suite, check_world_hash, load_suite, parse_suite
+from corobot_env.worlds.scenarios import (
+    Scenario,
+    Suite,
+    check_world_hash,
+    load_suite,
+    parse_suite,
+    required_margin_m,
+)
 from corobot_env.worlds.world import World
 
 F64 = npt.NDArray[np.float64]
@@ -85,8 +92,9 @@ def as_scenario(scenario: Any, suite: Suite | None, world_hash: str) -> Scenario
             "world": "-",
             "world_hash": "-",
             "anchor": {"lat": None, "lon": None, "heading_deg": 0.0},
-            "inflation_m": 0.0,
-            "map_access": "prior",
+            "inflation_m": required_margin_m(),
+            "prior_margin_m": None,
+            "map_access": "online",
             "scenarios": [scenario],
         }
         return parse_suite(wrapped, where="scenario").scenarios[0]

@@ -3,14 +3,19 @@
 A suite file::
 
     {"world": "freiburg-campus", "world_hash": "…", "anchor": {"lat": …, "lon": …,
-     "heading_deg": …}, "inflation_m": 0.37, "map_access": "prior" | "online",
+     "heading_deg": …}, "inflation_m": 0.4086, "prior_margin_m": 0.4796 | null,
+     "map_access": "prior" | "online",
      "scenarios": [{"id": "…", "split": "train" | "test", "start": [N, E, yaw],
                     "goal": [N, E], "shortest_m": …, "difficulty": …}]}
 
 Positions are local NED metres of the world, ``yaw`` radians clockwise from North. ``shortest_m``
 is the 8-connected grid shortest path (m) on the truth inflated by ``inflation_m`` (footprint
-circumscribed radius + safety margin) inside observed free space; ``difficulty`` is
-``shortest_m / straight distance``. Extra keys (``generator``, ``notes``) are allowed only at
+circumscribed radius + d_s, :mod:`corobot_env.core.margins`) inside observed free space;
+``difficulty`` is ``shortest_m / straight distance``. ``prior_margin_m`` (m from the prior map's
+surface) is the clearance at which every scenario is also reachable on the prior map
+(:mod:`.prior_reach`); it is required for ``map_access="prior"`` and may be null for
+``"online"``. Loading checks both against the shared margin: a suite proved closer than
+footprint + d_s is rejected. Extra keys (``generator``, ``notes``) are allowed only at
 the top level, where the generator records its seed and parameters.
 """
 
@@ -26,7 +31,9 @@ from typing import Any
 
 from corobot_env.worlds.errors import WorldError
 
-SUITE_KEYS = frozenset({"world", "world_hash", "anchor", "inflation_m", "map_access", "scenarios"})
+SUITE_KEYS = frozenset(
+    {"world", "world_hash", "anchor", "inflation_m", "prior_margin_m", "map_access", "scenarios"}
+)
 OPTIONAL_KEYS = frozenset({"generator", "notes", "name"})
 SCENARIO_KEYS = frozenset({"id", "split", "start", "goal", "shortest_m", "difficulty"})
 ANCHOR_KEYS = frozenset({"lat", "lon", "heading_deg"})
@@ -69,11 +76,13 @@ class Suite:
         world_hash: the hash of the world the scenarios were proved on.
         anchor: ``{"lat", "lon", "heading_deg"}`` of the world's NED origin (lat/lon None
             when the world is not geo-referenced).
-        inflation_m: footprint circumscribed radius + safety margin used for the proofs, m.
+        inflation_m: footprint circumscribed radius + d_s used for the truth proofs, m.
         map_access: ``"prior"`` (planners get the prior map) or ``"online"`` (they map).
         scenarios: the scenarios, in file order.
         name: the suite's name (file stem).
         extra: the optional top-level keys (``generator``, ``notes``).
+        prior_margin_m: clearance from the prior map's surface (m) at which every scenario was
+            proved reachable on the prior map; None when not proved there.
     """
 
     world: str
@@ -84,6 +93,7 @@ class Suite:
     scenarios: tuple[Scenario, ...]
     name: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    prior_margin_m: float | None = None
 
     def split(self, split: str) -> tuple[Scenario, ...]:
         """The scenarios of one split (``"train"`` or ``"test"``)."""
@@ -105,6 +115,7 @@ class Suite:
             "world_hash": self.world_hash,
             "anchor": dict(self.anchor),
             "inflation_m": self.inflation_m,
+            "prior_margin_m": self.prior_margin_m,
             "map_access": self.map_access,
             "scenarios": [
                 {**asdict(s), "start": list(s.start), "goal": list(s.goal)} for s in self.scenarios
@@ -191,9 +202,7 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
             raise WorldError(f"{where}: {key!r} must be a non-empty string")
     if data["map_access"] not in MAP_ACCESS:
         raise WorldError(f"{where}: map_access {data['map_access']!r} is not one of {MAP_ACCESS}")
-    inflation = _number(data["inflation_m"], f"{where}: inflation_m")
-    if inflation < 0:
-        raise WorldError(f"{where}: inflation_m must be ≥ 0 m, got {inflation}")
+    inflation, prior_margin = _margins(data, where)
     if not isinstance(data["scenarios"], list) or not data["scenarios"]:
         raise WorldError(f"{where}: 'scenarios' must be a non-empty list")
     scenarios = tuple(
@@ -212,7 +221,41 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
         scenarios=scenarios,
         name=name,
         extra={k: data[k] for k in OPTIONAL_KEYS if k in data},
+        prior_margin_m=prior_margin,
     )
+
+
+def required_margin_m() -> float:
+    """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use."""
+    from corobot_env.core.margins import SAFETY_DISTANCE_M
+    from corobot_env.envs.kinematics import DiffDriveParams
+
+    return round(DiffDriveParams().footprint_radius_m + SAFETY_DISTANCE_M, 4)
+
+
+def _margins(data: dict[str, Any], where: str) -> tuple[float, float | None]:
+    """``(inflation_m, prior_margin_m)``, each checked against :func:`required_margin_m`."""
+    need = required_margin_m()
+    inflation = _number(data["inflation_m"], f"{where}: inflation_m")
+    if inflation < need - 1e-9:
+        raise WorldError(
+            f"{where}: inflation_m {inflation} m is below footprint radius + d_s = {need} m "
+            "(corobot_env.core.margins); regenerate the suite with `corobot worlds suites`"
+        )
+    raw = data["prior_margin_m"]
+    if raw is None:
+        if data["map_access"] == "prior":
+            raise WorldError(
+                f"{where}: prior_margin_m is null, but a map_access='prior' suite must be "
+                "proved reachable on the prior map (a number, m)"
+            )
+        return inflation, None
+    prior = _number(raw, f"{where}: prior_margin_m")
+    if prior < need - 1e-9:
+        raise WorldError(
+            f"{where}: prior_margin_m {prior} m is below footprint radius + d_s = {need} m"
+        )
+    return inflation, prior
 
 
 def _check_keys(

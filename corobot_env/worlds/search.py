@@ -10,6 +10,8 @@ heading. Shortest paths are 8-connected on traversable cells (edge lengths ``res
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
@@ -95,3 +97,34 @@ def segment_is_clear(trav: Bool2, a_ij: npt.ArrayLike, b_ij: npt.ArrayLike) -> b
     h, w = trav.shape
     inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
     return bool(inside.all() and trav[cells[:, 0], cells[:, 1]].all())
+
+
+def windowed_shortest_path(
+    trav: Bool2, start: tuple[int, int], goal: tuple[int, int], resolution_m: float
+) -> tuple[float, npt.NDArray[np.int64]]:
+    """:func:`shortest_path` of the whole grid, searched on a window that grows as needed.
+
+    A path of length L lies inside the disc of radius L/2 about the midpoint of start and goal
+    (the ellipse ``|p−s| + |p−g| ≤ L`` does), so when the window holds that disc its shortest
+    path is the whole grid's; otherwise the window doubles (or grows to hold the disc).
+
+    Returns:
+        ``(length m, cells (K, 2) in whole-grid indices)``, ``(inf, empty)`` if unreachable.
+    """
+    s, g, res = start, goal, resolution_m
+    h, w = trav.shape
+    half = 0.675 * math.hypot(g[0] - s[0], g[1] - s[1]) + 2.0 / res  # cells: ratio 1.35 fits
+    while True:
+        mid = ((s[0] + g[0]) / 2.0, (s[1] + g[1]) / 2.0)
+        lo = (max(0, math.floor(mid[0] - half)), max(0, math.floor(mid[1] - half)))
+        hi = (min(h, math.ceil(mid[0] + half) + 1), min(w, math.ceil(mid[1] + half) + 1))
+        sub = trav[lo[0] : hi[0], lo[1] : hi[1]]
+        length, cells = shortest_path(
+            sub, (s[0] - lo[0], s[1] - lo[1]), (g[0] - lo[0], g[1] - lo[1]), res
+        )
+        whole = lo == (0, 0) and hi == (h, w)
+        if math.isfinite(length) and (whole or 0.5 * length / res <= half - 1):
+            return length, cells + np.asarray(lo)
+        if whole:
+            return float("inf"), np.zeros((0, 2), dtype=np.int64)
+        half = max(2.0 * half, 0.5 * length / res + 2) if math.isfinite(length) else 2.0 * half

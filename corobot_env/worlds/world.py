@@ -47,6 +47,8 @@ class WorldMeta:
         params: the build parameters (:class:`~corobot_env.worlds.load.WorldParams` as a dict).
         synthetic: what the source had synthesised (from the cloud's ``synthetic``).
         n_points: returns in the cloud; n_scans: scans in the cloud.
+        sensor_range_m: the logging LIDAR's no-return range, m (None: the source records none).
+        carve_range_m: returned rays were carved free up to this range, m (None: in full).
     """
 
     name: str
@@ -60,6 +62,8 @@ class WorldMeta:
     synthetic: tuple[str, ...] = ()
     n_points: int = 0
     n_scans: int = 0
+    sensor_range_m: float | None = None
+    carve_range_m: float | None = None
 
     @property
     def anchor(self) -> dict[str, float | None]:

@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.worlds import World, WorldError, load_suite, shipped_suites
 from corobot_env.worlds.generate import (
     campus_scenarios,
     inflation_m,
     make_suite,
+    prior_margin_m,
     prove,
     thesis_scenarios,
     verify_suite,
@@ -26,7 +28,9 @@ def test_the_three_suites_are_shipped_and_valid() -> None:
         suite = load_suite(name)
         assert suite.world == "freiburg-campus" and suite.map_access == "prior"
         assert suite.split("train") and suite.split("test")
-        assert suite.inflation_m == pytest.approx(inflation_m())
+        assert suite.inflation_m == pytest.approx(inflation_m()) == pytest.approx(0.4086)
+        assert suite.prior_margin_m == pytest.approx(prior_margin_m())
+        assert suite.extra["generator"]["safety_distance_m"] == SAFETY_DISTANCE_M
 
 
 def test_shipped_suite_rules_hold() -> None:
@@ -40,6 +44,12 @@ def test_shipped_suite_rules_hold() -> None:
     test = thesis.split("test")
     assert [s.id for s in test] == ["thesis-A-B"] and math.hypot(*test[0].start[:2]) < 1.0
     assert "fence" in thesis.extra["notes"] and thesis.extra["generator"]["seed"] == 0
+    for suite in (easy, hard):
+        assert (len(suite.split("train")), len(suite.split("test"))) == (30, 10)
+    assert (len(thesis.split("train")), len(thesis.split("test"))) == (8, 1)
+    narrow = hard.extra["generator"]["narrow_passage"]
+    assert narrow["gap_below_m"] == 1.2 and len(set(narrow["ids"])) >= len(hard.scenarios) / 2
+    assert set(narrow["ids"]) <= {s.id for s in hard.scenarios}
 
 
 def _suite_json() -> dict:
@@ -54,6 +64,11 @@ def _suite_json() -> dict:
         (lambda d: d["anchor"].update(alt=3), r"anchor: unknown keys"),
         (lambda d: d.update(map_access="psychic"), "map_access"),
         (lambda d: d.update(inflation_m=-1), "inflation_m"),
+        (lambda d: d.update(inflation_m=0.3586), "inflation_m 0.3586 m is below"),
+        (lambda d: d.pop("prior_margin_m"), "missing keys"),
+        (lambda d: d.update(prior_margin_m=None), "prior_margin_m is null"),
+        (lambda d: d.update(prior_margin_m=0.31), "prior_margin_m 0.31 m is below"),
+        (lambda d: d.update(prior_margin_m="0.5"), "prior_margin_m: expected a finite"),
         (lambda d: d.update(scenarios=[]), "non-empty"),
         (lambda d: d["scenarios"][0].update(split="val"), "split"),
         (lambda d: d["scenarios"][0].update(start=[0, 0]), "start"),
@@ -68,6 +83,13 @@ def test_bad_suites_raise(mutate, match: str) -> None:  # type: ignore[no-untype
     mutate(data)
     with pytest.raises(WorldError, match=match):
         parse_suite(data, name="t")
+
+
+def test_an_online_suite_may_leave_the_prior_margin_out() -> None:
+    data = _suite_json()
+    data.update(map_access="online", prior_margin_m=None)
+    suite = parse_suite(data, name="t")
+    assert suite.prior_margin_m is None and suite.to_json()["prior_margin_m"] is None
 
 
 def test_unreadable_suite_files_raise(tmp_path: Path) -> None:
@@ -89,13 +111,16 @@ def test_suite_round_trip_and_generation_on_the_small_world(
 ) -> None:
     rng = np.random.default_rng(0)
     easy = campus_scenarios(small_world, rng, "easy", 3, 2)
-    hard = campus_scenarios(small_world, np.random.default_rng(1), "hard", 1, 1)
+    narrow: list[str] = []
+    hard = campus_scenarios(small_world, np.random.default_rng(1), "hard", 1, 1, narrow_ids=narrow)
+    assert len(narrow) >= 1 and set(narrow) <= {s.id for s in hard}
     suite = make_suite(small_world, "mine", easy + hard, {"generator": {"seed": 0}})
     path = suite.save(tmp_path / "mine.json")
     again = load_suite(path)
     assert again.scenarios == suite.scenarios and again.name == "mine"
     check_world_hash(again, small_world.meta.world_hash)
-    assert verify_suite(again, small_world)["all_proved"]
+    report = verify_suite(again, small_world)
+    assert report["all_proved"] and all(r["prior_reachable"] for r in report["scenarios"])
     assert [s.split for s in easy] == ["train"] * 3 + ["test"] * 2
     assert all(s.difficulty <= 1.3 for s in easy) and all(s.difficulty > 1.3 for s in hard)
     # Same seed, same scenarios.

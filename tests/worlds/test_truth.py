@@ -1,11 +1,13 @@
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.types import Trajectory
-from corobot_env.worlds import WorldError, build_world
+from corobot_env.worlds import World, WorldError, build_world
 from corobot_env.worlds.load import WorldParams
 from corobot_env.worlds.truth import Raster, carve_free, close_gaps, rasterize
 
@@ -93,3 +95,49 @@ def test_rasterize_ignores_points_off_the_grid() -> None:
 def test_bad_world_parameters_raise(params: dict, match: str) -> None:
     with pytest.raises(WorldError, match=match):
         WorldParams.from_kwargs(params)
+
+
+def test_returned_rays_are_carved_up_to_their_return_at_any_range() -> None:
+    far = _cloud(np.array([[50.0, 0.0, 0.0]]))  # one return 50 m north (beyond a UTM-30LX)
+    world = build_world(far, WorldParams(resolution_m=0.5, close_cells=0))
+    assert world.in_free_space([[10.0, 0.0], [40.0, 0.0], [49.2, 0.0]]).all()
+    assert world.meta.carve_range_m is None and world.meta.sensor_range_m is None
+    capped = build_world(far, WorldParams(resolution_m=0.5, close_cells=0, max_carve_m=30.0))
+    assert capped.in_free_space([[20.0, 0.0]])[0] and not capped.in_free_space([[40.0, 0.0]])[0]
+    assert capped.meta.carve_range_m == 30.0
+    assert capped.truth.is_occupied([[50.1, 0.0]])[0]  # a longer return is still an obstacle
+
+
+def test_the_carving_range_comes_from_the_logging_sensor() -> None:
+    from corobot_env.worlds.load import carve_range_m
+
+    assert carve_range_m(WorldParams(), 81.9) == 81.9  # the log's no-return threshold
+    assert carve_range_m(WorldParams(), None) == np.inf  # a cloud records no sensor range
+    assert carve_range_m(WorldParams(max_carve_m=30.0), 81.9) == 30.0  # the override wins
+    world = build_world(_wall_cloud(), WorldParams(resolution_m=0.1), sensor_range_m=81.9)
+    assert world.meta.sensor_range_m == 81.9 and world.meta.carve_range_m == 81.9
+
+
+def test_no_return_beams_are_not_carved() -> None:
+    cloud = _cloud(np.array([[3.0, 0.0, 0.0]]))  # one return north; the beam east saw nothing
+    cloud = dataclasses.replace(cloud, no_return=np.ones((1, 2), bool), beam_angles=np.zeros(2))
+    world = build_world(cloud, WorldParams(resolution_m=0.1, close_cells=0, margin_m=5.0))
+    assert world.in_free_space([[1.5, 0.0]])[0]
+    assert not world.in_free_space([[0.0, 3.0], [0.0, -3.0]]).any()
+
+
+@pytest.mark.parametrize("value", [0.0, -5.0, float("nan"), float("inf")])
+def test_a_bad_carving_range_raises(value: float) -> None:
+    with pytest.raises(WorldError, match="max_carve_m"):
+        WorldParams(max_carve_m=value)
+
+
+@pytest.mark.slow
+def test_the_campus_is_carved_to_the_sick_range(campus_world: World) -> None:
+    m = campus_world.meta
+    assert m.sensor_range_m == pytest.approx(81.9) and m.carve_range_m == pytest.approx(81.9)
+    # Slivers of open ground seen only by 30–81 m rays (unobserved when rays were cut at 30 m):
+    # a 0.3 × 3 m strip near the thesis goal B and a speck north-west of the start.
+    strip = np.stack([np.full(62, -9.5), np.linspace(-13.5, -10.45, 62)], axis=1)
+    assert campus_world.in_free_space(strip).all()
+    assert campus_world.in_free_space([[1.7, -8.6]])[0]
