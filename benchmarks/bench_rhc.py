@@ -1,4 +1,4 @@
-"""Replan time of the RHC tree search: thesis parameters, then scaling with Np and Δφh.
+"""Replan time of the RHC tree search (thesis parameters, scaling with Np and Δφh), scan matching.
 
 Usage::
 
@@ -11,6 +11,12 @@ points. Poses are random free points (clearance > margin + 0.1 m) with random he
 goal is the thesis's B = (−10, −10) m. Times are the planner's own ``Plan.plan_ms`` (wall
 time of the whole replan: tree placement, point checks, ranking, batched segment checks,
 fallback) and, beside it, the thread's CPU time (less sensitive to a shared, loaded machine).
+
+The last table times the policy's scan-to-map match (:mod:`corobot_env.baselines.localize`,
+default settings) on the same maps: a synthetic scan (the nearest map point in every 0.25°
+bearing bin within 30 m of a free pose, i.e. what a LIDAR would see), fitted from a guess
+0.15 m / 1.5° off; the policy matches every ``LocalizeParams.every``-th period, so its mean
+cost per ``act`` is the match time over that.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from collections import Counter
 
 import numpy as np
 
+from corobot_env.baselines.localize import LocalizeParams, ScanMatcher
 from corobot_env.baselines.maps import PointClearanceMap
 from corobot_env.baselines.rhc import RHCPlanner
 from corobot_env.baselines.rhc_params import RHCParams
@@ -105,6 +112,57 @@ def time_replans(params: RHCParams, cmap, poses, budget_s: float = 3.0) -> dict:
     }
 
 
+def synthetic_scan(tree, points2: np.ndarray, pose: np.ndarray, stride: int) -> np.ndarray:
+    """Body-frame (x forward, y right) points a LIDAR at ``pose`` would see, m.
+
+    Every ``stride``-th of the nearest point per 0.25° bearing bin within 30 m, −135°…135°.
+    """
+    idx = tree.query_ball_point(pose[:2], 30.0)
+    rel = points2[idx] - pose[:2]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    body = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+    ros = -np.arctan2(body[:, 1], body[:, 0])  # CCW positive
+    keep = np.abs(ros) <= np.radians(135.0)
+    body, ros = body[keep], ros[keep]
+    bins = np.round(np.degrees(ros) / 0.25).astype(np.int64)
+    order = np.lexsort((np.hypot(body[:, 0], body[:, 1]), bins))
+    first = order[np.r_[True, np.diff(bins[order]) != 0]]
+    return body[first][::stride]
+
+
+def time_matches(cmap, points: np.ndarray, seed: int, n: int = 60) -> dict:
+    from scipy.spatial import cKDTree
+
+    params = LocalizeParams().match
+    matcher = ScanMatcher(params)
+    points2 = points[:, :2]
+    tree = cKDTree(points2)
+    rng = np.random.default_rng(seed + 2)
+    ms, cpu, its, err, ok = [], [], [], [], 0
+    for p, h in free_poses(cmap, 0.6, n, seed + 3):
+        pose = np.array([p[0], p[1], h])
+        body = synthetic_scan(tree, points2, pose, params.beam_stride)
+        if body.shape[0] < params.min_points:
+            continue
+        off = rng.normal(0.0, 1.0, 3) * [0.15, 0.15, np.radians(1.5)]
+        t0, c0 = time.perf_counter(), time.thread_time()
+        found = matcher.match(cmap, body, pose + off, pose + off)
+        ms.append(1e3 * (time.perf_counter() - t0))
+        cpu.append(1e3 * (time.thread_time() - c0))
+        its.append(found.iterations)
+        ok += int(found.ok)
+        err.append(float(np.hypot(*(found.pose[:2] - pose[:2]))))
+    return {
+        "n": len(ms),
+        "median_ms": float(np.median(ms)),
+        "p95_ms": float(np.percentile(ms, 95)),
+        "cpu_median_ms": float(np.median(cpu)),
+        "iterations_mean": float(np.mean(its)),
+        "accepted": ok,
+        "error_median_m": float(np.median(err)),
+    }
+
+
 def maps_under_test(points: np.ndarray) -> dict:
     maps = {
         "PointClearanceMap(3-D)": PointClearanceMap(points),
@@ -164,6 +222,19 @@ def main() -> None:
             results["scaling"][f"Np={n_p},dphi={res:g}"] = r
             cells.append(f"{r['median_ms']:.2f} / {r['p95_ms']:.2f} ({r['paths']})")
         print(f"| {n_p} | " + " | ".join(cells) + " |")
+    print("\n## Scan-to-map match (default LocalizeParams; ms per match, wall / thread CPU)\n")
+    every = LocalizeParams().every
+    print(f"| map | matches | median ms | p95 ms | CPU median ms | iterations (mean) | "
+          f"accepted | error after (median m) | per act at every={every} (ms) |")  # fmt: skip
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    results["match"] = {}
+    for name in ("PointClearanceMap(planar)", "ImplicitTerrain (2-D queries)"):
+        if name in maps:
+            r = time_matches(maps[name], points, args.seed)
+            results["match"][name] = r
+            print(f"| {name} | {r['n']} | {r['median_ms']:.2f} | {r['p95_ms']:.2f} | "
+                  f"{r['cpu_median_ms']:.2f} | {r['iterations_mean']:.1f} | {r['accepted']} | "
+                  f"{r['error_median_m']:.3f} | {r['median_ms'] / every:.2f} |")  # fmt: skip
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -293,6 +293,15 @@ class PointClearanceMap:
         q, shape = self._prep(points)
         return (self._raw_distance(q) - self.isolevel).reshape(shape)
 
+    def raw_distance_within(self, points: npt.ArrayLike, upper_m: float) -> FloatArray:
+        """(..., 3) NED points → (...,) metres to the nearest point, inf beyond ``upper_m``.
+
+        The distance to the data (not the surface: ``isolevel`` is not subtracted); the
+        bound keeps the tree search short (the scan matcher gates far points out anyway).
+        """
+        q, shape = self._prep(points)
+        return self._raw_distance(q, float(upper_m)).reshape(shape)
+
     def is_free(self, points: npt.ArrayLike, margin: float) -> BoolArray:
         """(..., 3) NED points → (...,) True where the surface is farther than ``margin`` m."""
         q, shape = self._prep(points)

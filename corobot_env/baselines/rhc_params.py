@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from corobot_env.baselines.errors import BaselineError
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.envs.kinematics import DiffDriveParams
 
 #: Largest tree the search builds (paths); larger settings are refused with a hint.
@@ -57,7 +58,7 @@ class RHCParams:
     step_m: float = 1.0  # d: distance between layers, m
     cone_deg: float = 90.0  # φh: full horizontal cone, deg (±45° at the thesis setting)
     resolution_deg: float = 15.0  # Δφh: horizontal angular resolution, deg
-    safety_margin_m: float = 0.2  # d_s: clearance beyond the footprint, m
+    safety_margin_m: float = SAFETY_DISTANCE_M  # d_s: clearance beyond the footprint, m (0.2)
     footprint_radius_m: float = DiffDriveParams().footprint_radius_m  # chassis disc, m (0.209)
     k_sigma: float = 0.0  # margin grows by k_sigma × 1-σ position uncertainty (m/m)
     vertical_cone_deg: float = 0.0  # ψv: full vertical cone, deg (0: planar, ground vehicle)
@@ -72,7 +73,8 @@ class RHCParams:
     batch_size: int = 8  # cheapest paths verified per batch (doubles each batch)
     unknown_is_free: bool = True  # treat space the map never observed as free
     use_occupancy: bool = True  # reject points the map says are inside an obstacle
-    goal_tolerance_m: float = 0.3  # at the goal when this close, m
+    goal_tolerance_m: float = 0.15  # stop when the pose estimate is this close to B, m (half
+    # the env's 0.3 m success radius on the truth, which a 0.05–0.1 m pose error would miss)
     fallback_turn_deg: float = 45.0  # turn-to-look: headings tried in steps of this, deg
     max_fallback_tries: int = 20  # consecutive failed plans (stay) before status STUCK
     escape: bool = True  # inside the margin: allow a first segment that gets no closer

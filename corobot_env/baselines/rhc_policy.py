@@ -1,6 +1,9 @@
 """The thesis closed loop as a :class:`~corobot_env.baselines.policy.Policy`: RHC + PI.
 
-Each control period: (online mapping) register the scan into the map at the fused pose; if
+Each control period: correct the fused pose by matching the scan to the policy's own map
+every ``localization.every``-th period (:mod:`~corobot_env.baselines.localize`; ``localize=
+"none"``: the fused pose as it is, as the thesis); (online mapping) register the scan into the
+map at that pose; if
 the controller has driven through the Nc executed points, or the rest of the plan is no
 longer clear, or it is taking too long, replan from the fused pose; then one PI step. A
 failed replan holds still (prior map) or turns on the spot to look (online map) for a few
@@ -24,13 +27,14 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from corobot_env.baselines.controller import PIParams, WaypointController, command_to_action
 from corobot_env.baselines.errors import BaselineError
+from corobot_env.baselines.localize import LocalizeParams, Localizer
 from corobot_env.baselines.maps import ClearanceMap, PointClearanceMap, add_points, scan_points_ned
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext, goal_ned
 from corobot_env.baselines.rhc import Plan, PlanStatus, RHCPlanner
@@ -49,6 +53,9 @@ class RHCPolicyParams:
     look_speed: float = 0.3  # turn-to-look wheel speed, fraction of v_max (online map only)
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     check_blocked: bool = True  # replan as soon as the rest of the plan is no longer clear
+    localize: Literal["scan", "none"] = "scan"  # correct the fused pose by scan-to-map matching
+    localization: LocalizeParams = field(default_factory=LocalizeParams)  # rate, gates, matcher
+    insert_unmatched: bool = True  # online: insert scans of periods without an accepted match
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.replan_timeout_s) and self.replan_timeout_s > 0.0):
@@ -59,11 +66,13 @@ class RHCPolicyParams:
             raise BaselineError(f"look_speed={self.look_speed} must be in [0, 1]")
         if not (math.isfinite(self.voxel_m) and self.voxel_m >= 0.0):
             raise BaselineError(f"voxel_m={self.voxel_m} must be finite and ≥ 0")
+        if self.localize not in ("scan", "none"):
+            raise BaselineError(f"localize={self.localize!r} must be 'scan' or 'none'")
 
 
 @dataclass
 class RHCStats:
-    """Counters of one episode (planning and map insertion timed apart, ms)."""
+    """Counters of one episode (planning, map insertion and scan matching timed apart, ms)."""
 
     replans: int = 0
     plan_ms: list[float] = field(default_factory=list)
@@ -71,6 +80,9 @@ class RHCStats:
     statuses: Counter[str] = field(default_factory=Counter)
     blocked_replans: int = 0
     timeout_replans: int = 0
+    match_ms: list[float] = field(default_factory=list)
+    matches: int = 0
+    matches_accepted: int = 0
 
 
 class RHCPolicy:
@@ -100,6 +112,9 @@ class RHCPolicy:
         self.settings = settings if settings is not None else RHCPolicyParams()
         self._factory = online_map_factory
         self.planner = RHCPlanner(self._base_params)
+        self.localizer = (
+            Localizer(self.settings.localization) if self.settings.localize == "scan" else None
+        )
         self._start_episode(PolicyContext())
 
     # ---------------------------------------------------------------- protocol
@@ -124,6 +139,10 @@ class RHCPolicy:
         self.controller = WaypointController(pi)
         self.map: ClearanceMap | Any = self._new_map(ctx)
         self.stats = RHCStats()
+        if self.localizer is not None:
+            self.localizer.reset()
+            self.stats.match_ms = self.localizer.match_ms
+        self.last_pose: npt.NDArray[np.float64] | None = None
         self.plans: list[Plan] = []
         self.last_plan: Plan | None = None
         self._executed: list[npt.NDArray[np.float64]] = []
@@ -135,9 +154,9 @@ class RHCPolicy:
 
     def act(self, observation: Observation) -> npt.NDArray[np.float32]:
         """One control period: observation → float32 (2,) (left, right) / v_max in [−1, 1]."""
-        pos, psi = self._pose(observation)
+        pos, psi = self._localized(observation)
         self._travelled.append(pos)
-        if self.context.map_access == "online":
+        if self.context.map_access == "online" and self._insert_now():
             self._insert_scan(observation, pos, psi)
         goal = self._goal(observation)
         self._since_plan_s += self.context.control_period_s
@@ -173,6 +192,28 @@ class RHCPolicy:
         if self._factory is not None:
             return self._factory()
         return PointClearanceMap(planar=True, voxel_m=self.settings.voxel_m)
+
+    def _localized(self, observation: Observation) -> tuple[npt.NDArray[np.float64], float]:
+        """The planner's position (N, E, D m) and yaw (rad): fused, or scan-corrected."""
+        pos, psi = self._pose(observation)
+        if self.localizer is not None:
+            pose = self.localizer.correct(observation, self.context, self.map)
+            pos, psi = np.array([pose[0], pose[1], pos[2]]), float(pose[2])
+            self.stats.matches = self.localizer.matches
+            self.stats.matches_accepted = self.localizer.accepted
+        self.last_pose = np.array([pos[0], pos[1], psi])
+        return pos, psi
+
+    def _insert_now(self) -> bool:
+        """Insert this period's scan?
+
+        Always by default; with ``insert_unmatched=False`` only after an accepted match, or
+        while the map is still too sparse to match against.
+        """
+        loc = self.localizer
+        if loc is None or self.settings.insert_unmatched or loc.last_ok:
+            return True
+        return _map_size(self.map) < loc.params.min_map_points
 
     def _pose(self, observation: Observation) -> tuple[npt.NDArray[np.float64], float]:
         missing = [k for k in _KEYS if k not in observation]
@@ -246,6 +287,13 @@ class RHCPolicy:
             return np.zeros(2, dtype=np.float32)
         s = self.settings.look_speed * self._look_sign
         return np.array([s, -s], dtype=np.float32)
+
+
+def _map_size(cmap: Any) -> int:
+    try:
+        return len(cmap)
+    except TypeError:
+        return 1 << 30
 
 
 def _stack(chunks: list[npt.NDArray[np.float64]]) -> npt.NDArray[np.float64]:

@@ -1,8 +1,9 @@
 """``corobot demo``: the thesis closed loop (RHC + PI) on the shipped Freiburg campus.
 
 Drives ``Corobot-RHC-v0`` from A to B of the ``thesis`` suite with the thesis planner settings
-(Np = 4, Nc = 2, d = 1 m, φh = 90°, Δφh = 15°) on the EKF pose, corrected by scan-to-map
-matching (``--localize none``: the EKF pose alone, as in the thesis), prints a short report
+(Np = 4, Nc = 2, d = 1 m, φh = 90°, Δφh = 15°) on the EKF pose, corrected by the policy's
+scan-to-map matching (``RHCPolicyParams.localize``; ``--localize none``: the EKF pose alone,
+as in the thesis), prints a short report
 and writes to ``--out``: ``summary.json`` (outcome, truth clearances, replan and map-insert
 times), ``trace.npz`` and the figures ``closed_loop_panels.png``, ``closed_loop.png`` (and
 ``closed_loop.gif``). Exit
@@ -23,6 +24,7 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.demo.errors import DemoError
 
 
@@ -53,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     add(
         "--localize", choices=("scan", "none"), default="scan",
-        help="correct the EKF pose by scan-to-map matching (default), or use it as it is",
+        help="the policy corrects the EKF pose by scan-to-map matching (default), or not",
     )  # fmt: skip
     add("--suite", default="thesis", help="shipped suite name or suite JSON path (thesis)")
     add(
@@ -67,8 +69,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--seed", type=int, default=0, help="env and policy seed (default 0)")
     add("--max-steps", type=int, default=3000,
         help="episode limit in 0.1 s control periods (default 3000 = 300 s)")  # fmt: skip
-    add("--safety-margin", type=float, default=0.2, metavar="M",
-        help="planner d_s beyond the footprint radius, m (default 0.2)")  # fmt: skip
+    add("--safety-margin", type=float, default=SAFETY_DISTANCE_M, metavar="M",
+        help=f"planner d_s beyond the footprint, m (default {SAFETY_DISTANCE_M:g})")  # fmt: skip
     add("--goal-tolerance", type=float, default=0.15, metavar="M",
         help="the policy stops this close to B by its pose estimate, m (default 0.15)")  # fmt: skip
     add("--panels", default="0.25,0.5,0.75,1", help="fractions of the run shown as snapshots")

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from corobot_env.baselines.rhc_params import RHCParams
+from corobot_env.baselines.rhc_policy import RHCPolicyParams
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.demo.errors import DemoError
 
 #: The thesis closed loop's tree-search settings (ch. 6.3); every other setting is RHCParams'.
@@ -48,9 +50,10 @@ class DemoConfig:
         prior_map: what the planner gets as the prior map: ``"points"`` (the exact map of the
             log's obstacle returns, :class:`~corobot_env.baselines.maps.PointClearanceMap`) or
             ``"terrain"`` (the world's implicit terrain, ``World.prior()``).
-        localize: ``"scan"``: correct the fused pose by matching each scan to the policy's map
-            (the prior map, or the online map so far; :mod:`~corobot_env.demo.localize`, an
-            addition to the thesis); ``"none"``: the thesis loop on the env's fused pose.
+        localize: ``"scan"``: the policy corrects the fused pose by matching scans to its map
+            (the prior map, or the online map so far; ``RHCPolicyParams``' default,
+            :mod:`~corobot_env.baselines.localize`, an addition to the thesis); ``"none"``:
+            the thesis loop on the env's fused pose.
         seed: env and policy seed.
         max_steps: episode limit, control periods (0.1 s each).
         safety_margin_m: the planner's d_s (beyond the footprint radius), m.
@@ -71,7 +74,7 @@ class DemoConfig:
     localize: str = "scan"
     seed: int = 0
     max_steps: int = 3000
-    safety_margin_m: float = 0.2
+    safety_margin_m: float = SAFETY_DISTANCE_M
     goal_tolerance_m: float = 0.15
     panels: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
     animation: bool = True
@@ -91,6 +94,10 @@ class DemoConfig:
             safety_margin_m=self.safety_margin_m,
             goal_tolerance_m=self.goal_tolerance_m,
         )
+
+    def policy_settings(self) -> RHCPolicyParams:
+        """The closed-loop settings: ``RHCPolicyParams``' defaults with this run's localizer."""
+        return RHCPolicyParams(localize=self.localize)  # type: ignore[arg-type]
 
     def replace(self, **changes: Any) -> DemoConfig:
         """A copy with some fields changed."""

@@ -134,10 +134,9 @@ def run_demo(config: DemoConfig, out_dir: str | Path | None = None) -> DemoResul
     env = _make(setup, config)
     scenario = setup.scenario if setup.scenario is not None else world_scenario(env, config)
     ctx = demo_context(env, scenario, config, setup.map_access)
-    policy = RHCPolicy(config.rhc_params())
-    acting = _acting(policy, config.localize)
+    policy = RHCPolicy(config.rhc_params(), settings=config.policy_settings())
     bar = _progress(config)
-    tracer = TracingPolicy(acting, on_step=lambda _: bar.update(1))
+    tracer = TracingPolicy(policy, on_step=lambda _: bar.update(1))
     try:
         result = run_episode(
             env, tracer, scenario, config.seed, map_access=setup.map_access,
@@ -147,22 +146,13 @@ def run_demo(config: DemoConfig, out_dir: str | Path | None = None) -> DemoResul
         bar.close()
     trace = _trace(env, tracer, result, scenario, setup)
     summary = summarize(result, policy, trace, truth_clearance(env), config)
-    summary["localizer_matches"] = [getattr(acting, "accepted", 0), getattr(acting, "matches", 0)]
-    match_ms = getattr(acting, "match_ms", [])
+    summary["localizer_matches"] = [policy.stats.matches_accepted, policy.stats.matches]
+    match_ms = policy.stats.match_ms
     summary["localize_ms_median"] = float(np.median(match_ms)) if match_ms else math.nan
     summary["wall_s"] = round(time.perf_counter() - wall0, 2)
     files = write_outputs(summary, trace, env, config, out_dir) if out_dir is not None else []
     env.close()
     return DemoResult(summary, trace, files)
-
-
-def _acting(policy: RHCPolicy, localize: str) -> Any:
-    """The policy the loop drives: the RHC policy, behind the scan localizer if asked."""
-    if localize != "scan":
-        return policy
-    from corobot_env.demo.localize import LocalizedPolicy
-
-    return LocalizedPolicy(policy)
 
 
 def _make(setup: Setup, config: DemoConfig) -> Any:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from corobot_env.baselines import RHCPolicy
+from corobot_env.baselines.rhc_policy import RHCPolicyParams
 from corobot_env.cli import main
 from corobot_env.demo import DemoError
 from corobot_env.demo.config import THESIS_TREE, DemoConfig
@@ -185,8 +186,8 @@ def _structure(rng: np.random.Generator) -> np.ndarray:
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_scan_match_recovers_an_offset_pose(seed: int) -> None:
+    from corobot_env.baselines.localize import ScanMatcher, compose, inverse
     from corobot_env.baselines.maps import PointClearanceMap
-    from corobot_env.demo.localize import ScanMatcher, compose, inverse
 
     rng = np.random.default_rng(seed)
     pts = _structure(rng)
@@ -204,8 +205,8 @@ def test_a_scan_match_recovers_an_offset_pose(seed: int) -> None:
 
 
 def test_a_scan_far_from_the_map_is_not_matched() -> None:
+    from corobot_env.baselines.localize import ScanMatcher
     from corobot_env.baselines.maps import PointClearanceMap
-    from corobot_env.demo.localize import ScanMatcher
 
     m = PointClearanceMap(_structure(np.random.default_rng(0)), planar=True)
     body = np.column_stack([np.linspace(20, 30, 100), np.full(100, 20.0)])  # nothing there
@@ -214,7 +215,7 @@ def test_a_scan_far_from_the_map_is_not_matched() -> None:
 
 
 def test_se2_compose_and_inverse_round_trip() -> None:
-    from corobot_env.demo.localize import compose, inverse
+    from corobot_env.baselines.localize import compose, inverse
 
     a, b = np.array([1.0, -2.0, 0.7]), np.array([0.3, 0.4, -2.9])
     np.testing.assert_allclose(compose(inverse(a), compose(a, b)), b, atol=1e-12)
@@ -230,7 +231,8 @@ def test_localization_is_on_by_default_and_validated() -> None:
 def test_the_small_run_planned_on_a_localized_pose(small_run: tuple[int, Path]) -> None:
     _, out = small_run
     s = json.loads((out / "summary.json").read_text())
-    assert s["localize"] == "scan" and s["localizer_matches"][0] > 0.9 * s["steps"]
+    every = RHCPolicyParams().localization.every  # the policy matches every k-th scan
+    assert s["localize"] == "scan" and s["localizer_matches"][0] >= 0.9 * s["steps"] / every
     assert s["planner_pose_error_m_max"] < 0.05
     with np.load(out / "trace.npz") as z:
         used, true = z["used_pose"], z["true_pose"]

@@ -75,15 +75,19 @@ def test_replans_when_the_plan_becomes_blocked():
     assert cKDTree(prior.points).query(policy.last_plan.points)[0].min() > 0.45
 
 
-def test_online_policy_maps_its_scans_and_times_insertion_apart():
+@pytest.mark.parametrize(("localize", "tolerance"), [("none", 0.05), ("scan", 0.1)])
+def test_online_policy_maps_its_scans_and_times_insertion_apart(localize, tolerance):
     points, start, goal = corridor()
-    policy = RHCPolicy()
+    policy = RHCPolicy(settings=RHCPolicyParams(localize=localize))
     ctx = PolicyContext(goal_ned=(*goal, 0.0))
     run_loop(points, start, goal, policy, ctx, t_max=3.0)
     assert len(policy.stats.insert_ms) == 30 and len(policy.stats.plan_ms) == policy.stats.replans
-    # The map holds the walls it saw, and nothing that is not near a wall.
+    # The map holds the walls it saw, and nothing that is not near a wall. The sim's fused
+    # pose is the truth; scan matching (to the map of the first scans) may slide it a few cm
+    # along the corridor, where only the rippled chamfer field of the wall points constrains it.
     d = cKDTree(points[:, :2]).query(policy.map.points)[0]
-    assert len(policy.map) > 200 and d.max() < 0.05
+    assert len(policy.map) > 200 and d.max() < tolerance
+    assert policy.stats.matches == (3 if localize == "scan" else 0)
 
 
 def test_failed_replan_holds_on_prior_and_looks_online():
