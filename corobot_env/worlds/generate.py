@@ -13,7 +13,8 @@ shared ones (:mod:`corobot_env.core.margins`), recorded in each suite:
   (:class:`.prior_reach.PriorGrid`) with every centre at least that far from the prior's
   surface, so a planner that keeps d_s + footprint from the prior map can reach it.
 
-- ``campus-easy``: straight distance 5–15 m, shortest/straight ≤ 1.3.
+- ``campus-easy``: straight distance 5–15 m, shortest/straight ≤ 1.3 on the truth and (prior
+  suites) on the prior map at ``prior_margin_m``.
 - ``campus-hard``: straight distance 5–25 m, shortest/straight > 1.3 (detours); at least half
   of them pass a narrow passage (:func:`.passages.narrowest_gap_m`: away from start and goal,
   the path runs between obstacles on both sides less than ``NARROW_GAP_M`` = 1.2 m apart).
@@ -43,6 +44,9 @@ from corobot_env.worlds.scenarios import Scenario, Suite, required_margin_m
 from corobot_env.worlds.world import World
 
 THESIS_OFFSET_NE = (-10.0, -10.0)
+#: Largest shortest/straight ratio of an easy scenario (on the truth and, for prior suites, on
+#: the prior map); hard scenarios exceed it on the truth.
+EASY_MAX_RATIO = 1.3
 #: A thesis scenario's detour must be at least this (shortest / straight): the obstacle really
 #: blocks the line instead of grazing its inflation.
 THESIS_MIN_RATIO = 1.03
@@ -96,7 +100,9 @@ def _draw_pairs(
         g = (math.floor(s[0] + 0.5 + r * math.cos(a)), math.floor(s[1] + 0.5 + r * math.sin(a)))
         h, w = labels.shape
         if 0 <= g[0] < h and 0 <= g[1] < w and labels[g] == labels[s]:
-            yield cell_centre(world, s), cell_centre(world, g)
+            start, goal = cell_centre(world, s), cell_centre(world, g)
+            if distance_m[0] <= math.hypot(*(goal - start)) <= distance_m[1]:  # after rounding
+                yield start, goal
 
 
 def _scenario(
@@ -118,6 +124,27 @@ def prior_reachable(world: World, start_ne: Any, goal_ne: Any) -> bool:
     return PriorGrid.of(world).connected(start_ne, goal_ne, prior_margin_m())
 
 
+def _classify(
+    world: World, kind: str, start: np.ndarray, goal: np.ndarray, map_access: str
+) -> tuple[Proof, bool] | None:
+    """The pair's proof and whether it passes a narrow passage; None if it breaks the rules."""
+    if map_access == "prior" and not prior_reachable(world, start, goal):
+        return None
+    proof = prove(world, inflation_m(), start, goal)
+    if proof is None:
+        return None
+    straight = float(np.hypot(*(goal - start)))
+    if (kind == "easy") != (proof.shortest_m / straight <= EASY_MAX_RATIO):
+        return None
+    if kind == "hard":
+        return proof, narrowest_gap_m(world, proof.cells, start, goal) < NARROW_GAP_M
+    if map_access == "prior":  # easy on the map the planners get, too
+        prior = PriorGrid.of(world).shortest_m(start, goal, prior_margin_m())
+        if prior / straight > EASY_MAX_RATIO:
+            return None
+    return proof, False
+
+
 def campus_scenarios(
     world: World,
     rng: np.random.Generator,
@@ -130,38 +157,25 @@ def campus_scenarios(
 ) -> list[Scenario]:
     """``easy`` or ``hard`` scenarios (see the module docstring), drawn from ``rng``.
 
-    With ``map_access="prior"`` every pair is also reachable on the prior map. The ids of hard
-    scenarios that pass a narrow passage are appended to ``narrow_ids`` when given.
+    With ``map_access="prior"`` every pair is also reachable on the prior map (and an easy one
+    is easy there too). The ids of hard scenarios that pass a narrow passage are appended to
+    ``narrow_ids`` when given; at least half of them do.
     """
-    inflation = inflation_m()
     distance = (5.0, 15.0) if kind == "easy" else (5.0, 25.0)
     out: list[Scenario] = []
     narrow: list[str] = []
-    need_narrow = (n_train + n_test + 1) // 2 if kind == "hard" else 0
-    for start, goal in _draw_pairs(world, inflation, rng, distance):
-        if map_access == "prior" and not prior_reachable(world, start, goal):
-            continue
-        proof = prove(world, inflation, start, goal)
-        if proof is None:
-            continue
-        ratio = proof.shortest_m / float(np.hypot(*(goal - start)))
-        if (kind == "easy") != (ratio <= 1.3):
-            continue
-        is_narrow = (
-            kind == "hard" and narrowest_gap_m(world, proof.cells, start, goal) < NARROW_GAP_M
-        )
-        if (
-            kind == "hard"
-            and not is_narrow
-            and len(out) - len(narrow) >= n_train + n_test - need_narrow
-        ):
+    n = n_train + n_test
+    max_wide = n - (n + 1) // 2 if kind == "hard" else n
+    for start, goal in _draw_pairs(world, inflation_m(), rng, distance):
+        got = _classify(world, kind, start, goal, map_access)
+        if got is None or (not got[1] and len(out) - len(narrow) >= max_wide):
             continue
         k = len(out)
         split = "train" if k < n_train else "test"
         yaw = float(rng.uniform(-math.pi, math.pi))
-        out.append(_scenario(f"{kind}-{split}-{k:03d}", split, start, yaw, goal, proof))
-        narrow += [out[-1].id] if is_narrow else []
-        if len(out) == n_train + n_test:
+        out.append(_scenario(f"{kind}-{split}-{k:03d}", split, start, yaw, goal, got[0]))
+        narrow += [out[-1].id] if got[1] else []
+        if len(out) == n:
             if narrow_ids is not None:
                 narrow_ids.extend(narrow)
             return out

@@ -135,7 +135,8 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
     key = cache.cache_key(data_hash, dataclasses.asdict(p), kind)
     entry = cache.cache_dir() / "worlds" / f"{name}-{key}.npz"
     source = name if _is_shipped(name_or_path) else str(path)
-    world = _LOADED.get(str(entry))
+    memo = f"{entry}|{source}"
+    world = _LOADED.get(memo)
     if world is None:  # entries are content-addressed: one World per key and process suffices
         world = cache.cached(
             entry,
@@ -143,7 +144,9 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
             _save,
             World.load,
         )
-        _LOADED[str(entry)] = world
+        if world.meta.source != source:  # the same bytes, cached from another path
+            world = dataclasses.replace(world, meta=dataclasses.replace(world.meta, source=source))
+        _LOADED[memo] = world
     return world
 
 

@@ -9,8 +9,13 @@ from corobot_env.evaluation.diagnose import main as diagnose_main
 from corobot_env.evaluation.diagnose import prior_reachability
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.types import Trajectory
-from corobot_env.worlds import World, build_world
-from corobot_env.worlds.generate import campus_scenarios, make_suite, prior_margin_m
+from corobot_env.worlds import World, build_world, load_suite
+from corobot_env.worlds.generate import (
+    EASY_MAX_RATIO,
+    campus_scenarios,
+    make_suite,
+    prior_margin_m,
+)
 from corobot_env.worlds.load import WorldParams
 from corobot_env.worlds.passages import NARROW_GAP_M, narrowest_gap_m
 from corobot_env.worlds.prior_reach import PRIOR_RES_M, PRIOR_SLACK_M, PriorGrid
@@ -74,7 +79,8 @@ def test_campus_scenarios_are_reachable_on_the_prior_map(small_world: World) -> 
     assert suite.prior_margin_m == prior_margin_m()
     rows = prior_reachability(small_world, suite, suite.prior_margin_m)
     assert all(math.isfinite(r.prior_shortest_m) for r in rows)
-    assert all(r.prior_shortest_m >= 0.9 * s.straight_m for r, s in zip(rows, scen, strict=True))
+    for r, s in zip(rows, scen, strict=True):  # easy on the prior map, too
+        assert 0.9 * s.straight_m <= r.prior_shortest_m <= EASY_MAX_RATIO * s.straight_m + 1e-9
     far = prior_reachability(small_world, suite, 5.0)  # no 10 m wide corridor on the campus
     assert not any(math.isfinite(r.prior_shortest_m) for r in far)
 
@@ -114,3 +120,15 @@ def test_one_wall_or_a_gap_at_the_ends_is_no_passage() -> None:
     assert math.isinf(narrowest_gap_m(short, cells, (0.0, 0.0), (0.0, 3.0)))  # at the start
     cells = _path(short, -3.0, 3.0)
     assert narrowest_gap_m(short, cells, (0.0, -3.0), (0.0, 3.0)) < NARROW_GAP_M
+
+
+@pytest.mark.slow
+def test_every_shipped_scenario_is_reachable_on_the_campus_prior_map(campus_world: World) -> None:
+    for name in ("campus-easy", "campus-hard", "thesis"):
+        suite = load_suite(name)
+        assert suite.prior_margin_m is not None
+        rows = prior_reachability(campus_world, suite, suite.prior_margin_m)
+        assert all(math.isfinite(r.prior_shortest_m) for r in rows), name
+        if name == "campus-easy":
+            ratios = [r.prior_shortest_m / s.straight_m for r, s in zip(rows, suite.scenarios, strict=True)]
+            assert max(ratios) <= EASY_MAX_RATIO + 1e-9
