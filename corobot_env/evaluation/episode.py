@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from dataclasses import dataclass, field, fields
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,11 @@ from corobot_env.evaluation.errors import EvaluationError
 #: Default safety distance of ``unsafe_time_frac``: the thesis planner's d_s, m.
 SAFETY_DISTANCE_M = 0.2
 _TRUTH_CACHE: weakref.WeakKeyDictionary[Any, TruthClearance] = weakref.WeakKeyDictionary()
+#: Per-step hook ``on_step(step, obs, action, info)``: ``step`` counts env steps from 1,
+#: ``obs``/``info`` are what that ``env.step(action)`` returned.
+StepHook = Callable[[int, Any, Any, dict[str, Any]], None]
+#: Fields of :class:`EpisodeResult` that are arrays, not CSV columns.
+TRACE_FIELDS = ("trajectory", "fused_trajectory")
 
 
 @dataclass(frozen=True)
@@ -49,7 +55,9 @@ class EpisodeResult:
         plan_ms_mean, plan_ms_p95: wall time of ``policy.act``, ms.
         final_goal_m: true distance to the goal at the end, m.
         safety_distance_m: the threshold of ``unsafe_time_frac``, m.
-        trajectory: (T, 3) true poses [N, E, yaw] (not written to CSV).
+        trajectory: (T + 1, 3) true poses [N m, E m, yaw rad] from the reset on (not in CSV).
+        fused_trajectory: (T + 1, 3) the fused (EKF) poses the policy saw, same samples
+            (``info["pose_fused"]``, else the observation's ``pose``; not in CSV).
     """
 
     policy: str
@@ -81,11 +89,20 @@ class EpisodeResult:
     trajectory: npt.NDArray[np.float64] = field(
         default_factory=lambda: np.empty((0, 3)), compare=False, repr=False
     )
+    fused_trajectory: npt.NDArray[np.float64] = field(
+        default_factory=lambda: np.empty((0, 3)), compare=False, repr=False
+    )
 
     @classmethod
     def columns(cls) -> list[str]:
-        """CSV column names, in order (every field but the trajectory)."""
-        return [f.name for f in fields(cls) if f.name != "trajectory"]
+        """CSV column names, in order (every field but the pose traces)."""
+        return [f.name for f in fields(cls) if f.name not in TRACE_FIELDS]
+
+    def fused_error_m(self) -> npt.NDArray[np.float64]:
+        """(T + 1,) horizontal distance between the fused and the true pose, m."""
+        n = min(len(self.trajectory), len(self.fused_trajectory))
+        d = self.fused_trajectory[:n, :2] - self.trajectory[:n, :2]
+        return np.asarray(np.hypot(d[:, 0], d[:, 1]), dtype=np.float64)
 
     def row(self) -> dict[str, Any]:
         """The CSV row: booleans as 0/1, floats as they are."""
@@ -178,6 +195,16 @@ def _truth_pose(info: dict[str, Any], base: Any) -> npt.NDArray[np.float64]:
     )
 
 
+def _fused_pose(obs: Any, info: dict[str, Any]) -> npt.NDArray[np.float64]:
+    """The fused pose the policy saw: ``info["pose_fused"]``, else the observation's ``pose``."""
+    pose = info.get("pose_fused")
+    if pose is None and isinstance(obs, dict):
+        pose = obs.get("pose")
+    if pose is None:
+        return np.full(3, np.nan)
+    return np.asarray(pose, dtype=np.float64).reshape(-1)[:3]
+
+
 def run_episode(
     env: Any,
     policy: Policy,
@@ -189,6 +216,7 @@ def run_episode(
     suite: str = "",
     safety_distance_m: float = SAFETY_DISTANCE_M,
     context: PolicyContext | None = None,
+    on_step: StepHook | None = None,
 ) -> EpisodeResult:
     """Run ``policy`` on ``scenario`` (a suite entry) in ``env`` with ``seed``; measure it.
 
@@ -203,12 +231,15 @@ def run_episode(
         suite: recorded in the result.
         safety_distance_m: threshold of ``unsafe_time_frac``, m.
         context: overrides :func:`policy_context`.
+        on_step: called after every ``env.step`` as ``on_step(step, obs, action, info)``
+            (``step`` from 1; e.g. a demo's overlay or progress). Outside the ``act`` timing;
+            it must not change the env or the policy if the result is to stay reproducible.
     """
     obs, info = env.reset(seed=int(seed), options={"scenario": scenario})
     base = getattr(env, "unwrapped", env)
     ctx = context if context is not None else policy_context(env, scenario, map_access)
     policy.reset(seed=int(seed), context=ctx)
-    poses = [_truth_pose(info, base)]
+    poses, fused = [_truth_pose(info, base)], [_fused_pose(obs, info)]
     act_ms: list[float] = []
     terminated = truncated = collision = left = success = False
     while not (terminated or truncated):
@@ -217,13 +248,17 @@ def run_episode(
         act_ms.append(1e3 * (time.perf_counter() - t0))
         obs, _, terminated, truncated, info = env.step(action)
         poses.append(_truth_pose(info, base))
+        fused.append(_fused_pose(obs, info))
         collision = collision or bool(info.get("collision", False))
         left = left or bool(info.get("left_map", False))
         success = bool(info.get("is_success", False))
+        if on_step is not None:
+            on_step(len(act_ms), obs, action, info)
     names = (policy_name or type(policy).__name__, suite, map_access, int(seed))
     outcome = (success and not collision, collision, left, act_ms)
     truth = truth_clearance(env)
-    return _result(np.array(poses), ctx, scenario, truth, outcome, names, safety_distance_m)
+    result = _result(np.array(poses), ctx, scenario, truth, outcome, names, safety_distance_m)
+    return replace(result, fused_trajectory=np.array(fused))
 
 
 def _result(

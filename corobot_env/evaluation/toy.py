@@ -201,7 +201,7 @@ def make_toy_env(world: str, **kwargs: Any) -> ToyEnv:
 
 def toy_suite(world: str = "corridor", map_access: str = "prior") -> Any:
     """A one-or-two-scenario :class:`~corobot_env.worlds.scenarios.Suite` on a toy world."""
-    from corobot_env.worlds.scenarios import Scenario, Suite
+    from corobot_env.worlds.scenarios import Scenario, Suite, required_margin_m
 
     scenarios: tuple[Scenario, ...]
     if world == "corridor":
@@ -212,4 +212,9 @@ def toy_suite(world: str = "corridor", map_access: str = "prior") -> Any:
             Scenario("around", "train", (0.0, 0.0, 0.0), (7.0, 0.0), 7.6, 7.6 / 7.0),
         )
     anchor: dict[str, float | None] = {"lat": None, "lon": None, "heading_deg": 0.0}
-    return Suite(f"{world}", "toy", anchor, 0.35, map_access, scenarios, name=f"toy-{world}")
+    margin = required_margin_m()  # footprint + d_s: what a saved suite must declare
+    prior = margin if map_access == "prior" else None
+    return Suite(
+        f"{world}", "toy", anchor, margin, map_access, scenarios, name=f"toy-{world}",
+        prior_margin_m=prior,
+    )  # fmt: skip

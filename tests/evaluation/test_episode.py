@@ -109,3 +109,35 @@ def test_context_and_info_errors_name_the_problem():
     bad = NoTruth(wall((2.0, -1.0), (2.0, 1.0)))
     with pytest.raises(EvaluationError, match="pose_true"):
         run_episode(bad, Constant(), toy_suite().scenario("straight"), 0, map_access="online")
+
+
+def test_on_step_sees_every_step_and_the_fused_trace_is_recorded():
+    env = make_toy_env("corridor", max_episode_steps=12)
+    sc = toy_suite("corridor").scenario("straight")
+    seen: list[tuple[int, float, float]] = []
+
+    def hook(step, obs, action, info):
+        seen.append((step, float(action[0]), float(info["pose_true"][0])))
+        assert obs["pose"].shape == (3,)
+
+    r = run_episode(env, Constant((0.5, 0.5)), sc, seed=0, map_access="online", on_step=hook)
+    assert [s[0] for s in seen] == list(range(1, r.steps + 1)) and r.steps == 12
+    assert all(a == 0.5 for _, a, _ in seen)
+    assert [n for _, _, n in seen] == pytest.approx(r.trajectory[1:, 0].tolist())
+    # the toy env's observation pose is the truth (as float32): the fused trace follows it
+    assert r.fused_trajectory.shape == r.trajectory.shape == (13, 3)
+    np.testing.assert_allclose(r.fused_trajectory, r.trajectory, atol=1e-5)
+    assert r.fused_error_m().max() < 1e-5
+    assert "fused_trajectory" not in r.row() and "trajectory" not in r.row()
+
+
+def test_fused_trace_prefers_the_envs_pose_fused():
+    class Offset(ToyEnv):
+        def _info(self, collided):
+            info = super()._info(collided)
+            info["pose_fused"] = self.pose + np.array([0.3, 0.4, 0.0])
+            return info
+
+    env = Offset(wall((9.0, -1.0), (9.0, 1.0)), goal=(5.0, 0.0), max_episode_steps=5)
+    r = run_episode(env, Constant(), toy_suite().scenario("straight"), 0, map_access="online")
+    np.testing.assert_allclose(r.fused_error_m(), 0.5)
