@@ -59,8 +59,9 @@ class ApfParams:
     rotate_deg: float = 70.0  # turn on the spot when the force is this far off the heading, deg
     slow_m: float = 0.35  # forward speed scales down with footprint clearance below this, m
     stall_s: float = 6.0  # no 0.3 m progress for this long flips the vortex side (×2 per flip), s
-    goal_tolerance_m: float = 0.3  # stop within this distance of the goal, m
+    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
+    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
 
     def __post_init__(self) -> None:
         positive = (

@@ -70,8 +70,9 @@ class AStarPPParams:
     approach_m: float = 0.6  # slow down over the last this many metres of the path, m
     rotate_deg: float = 50.0  # rotate on the spot first when the lookahead is this far off, deg
     collision_horizon_s: float = 1.0  # the arc checked for collisions ahead, s
-    goal_tolerance_m: float = 0.3  # stop within this distance of the goal, m
+    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
+    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
 
     def __post_init__(self) -> None:
         positive = (

@@ -30,11 +30,13 @@ the policy's own. No admissible rollout: turn on the spot towards the goal.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import PointClearanceMap, scan_points_ned
@@ -50,6 +52,8 @@ from corobot_env.envs.lidar import LidarParams
 
 FloatArray = npt.NDArray[np.float64]
 _DEFAULT_LIDAR = LidarParams()
+#: Pose sources of the map-based baselines: RHC's scan-to-map localizer, or the fused pose.
+LOCALIZE = ("scan", "none")
 
 
 def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[str, ...]) -> None:
@@ -62,6 +66,9 @@ def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[
         value = getattr(params, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
             raise BaselineError(f"{cls_name}.{name}={value!r} must be a finite number ≥ 0")
+    localize = getattr(params, "localize", "none")
+    if localize not in LOCALIZE:
+        raise BaselineError(f"{cls_name}.localize={localize!r} must be one of {LOCALIZE}")
 
 
 @dataclass(frozen=True)
@@ -80,8 +87,9 @@ class DWAParams:
     w_speed: float = 0.2  # weight of the forward speed (per v_max)
     clearance_cap_m: float = 1.0  # clearance beyond the margin that still earns reward, m
     v_min_mps: float = 0.0  # slowest forward speed sampled, m/s (0: no reversing)
-    goal_tolerance_m: float = 0.3  # stop within this distance of the goal, m
+    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
+    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
 
     def __post_init__(self) -> None:
         positive = ("horizon_s", "rollout_dt_s", "window_periods", "clearance_cap_m")
@@ -138,9 +146,16 @@ class ObstacleField:
         self.remember = remember
         self.voxel_m = voxel_m
         self.sensed = PointClearanceMap(planar=True, voxel_m=voxel_m)
+        self._scan_tree: cKDTree | None = None  # the latest scan's N-E points (not remembering)
 
-    def update(self, observation: Observation) -> None:
-        """Add the observation's scan (NED points from the LIDAR pose)."""
+    def update(self, observation: Observation, pose: npt.ArrayLike | None = None) -> None:
+        """Add the observation's scan (NED points from the LIDAR pose).
+
+        Args:
+            observation: the env's observation (``scan``, ``scan_valid``, ``pose``).
+            pose: (3,) the CM pose (N m, E m, yaw rad) to place the scan from; default the
+                observation's fused pose (a localizing policy passes its corrected one).
+        """
         if "scan" not in observation or "scan_valid" not in observation:
             return
         ctx = self.context
@@ -148,13 +163,14 @@ class ObstacleField:
             observation["scan"],
             observation["scan_valid"],
             ctx.beam_angles_rad,
-            sensor_pose(observation["pose"], ctx),
+            sensor_pose(observation["pose"] if pose is None else pose, ctx),
             range_min_m=ctx.range_min_m,
             range_max_m=ctx.range_max_m,
             z_ned_m=ctx.z_ned_m,
         )
         if not self.remember:
             self.sensed = PointClearanceMap(planar=True, voxel_m=0.0)
+            self._scan_tree = cKDTree(pts[:, :2]) if pts.shape[0] else None
         self.sensed.insert_points(pts)
 
     def _ned(self, points_ne: npt.ArrayLike) -> FloatArray:
@@ -168,13 +184,58 @@ class ObstacleField:
             return np.full(pts.shape[:-1], np.inf)
         return np.asarray(self.prior.distance(pts), dtype=np.float64).reshape(pts.shape[:-1])
 
-    def distance(self, points_ne: npt.ArrayLike) -> FloatArray:
-        """(..., 2) N-E points, m → (...,) distance to the nearest obstacle, m (inf if none)."""
-        pts = self._ned(points_ne)
+    def distance(self, points_ne: npt.ArrayLike, upper_m: float = math.inf) -> FloatArray:
+        """(..., 2) N-E points, m → (...,) distance to the nearest obstacle, m (inf if none).
+
+        Args:
+            points_ne: query points, N-E m.
+            upper_m: distances beyond this come back as ``upper_m`` (exact up to it, m); a
+                caller that needs no more (DWA's clearance cap) makes the tree search short.
+        """
         d = self.distance_prior(points_ne)
-        if len(self.sensed):
-            d = np.minimum(d, np.asarray(self.sensed.distance(pts), dtype=np.float64))
-        return d
+        q = np.asarray(points_ne, dtype=np.float64)
+        query = self._sensed_query()
+        if query is not None:
+            flat = q.reshape(-1, 2)
+            near = (
+                query(flat, math.inf)
+                if not math.isfinite(upper_m)
+                else _capped(query, flat, upper_m)
+            )
+            d = np.minimum(d, near.reshape(q.shape[:-1]))
+        return np.minimum(d, upper_m) if math.isfinite(upper_m) else d
+
+    def _sensed_query(self) -> Callable[[FloatArray, float], FloatArray] | None:
+        """``query(ne (M, 2), bound) -> (M,)`` exact distance to the sensed points (inf beyond)."""
+        if not self.remember:
+            tree = self._scan_tree
+            if tree is None or not tree.n:
+                return None
+            return lambda ne, bound: np.asarray(tree.query(ne, distance_upper_bound=bound)[0])
+        if not len(self.sensed):
+            return None
+        bounded = getattr(self.sensed, "raw_distance_within", None)  # isolevel is 0 here
+        if bounded is None:
+            return lambda ne, bound: np.asarray(self.sensed.distance(self._ned(ne)))
+        return lambda ne, bound: np.asarray(bounded(self._ned(ne), bound), dtype=np.float64)
+
+
+def _capped(
+    query: Callable[[FloatArray, float], FloatArray], ne: FloatArray, upper: float
+) -> FloatArray:
+    """(M,) ``min(distance, upper)`` to a point set, exactly, asking the tree only where needed.
+
+    With c the points' mean, d(p) ≥ d(c) − |p − c| (the triangle inequality for the distance to
+    a set), so points with d(c) − |p − c| ≥ upper are at ``upper`` without a query.
+    """
+    c = ne.mean(axis=0)
+    d_c = float(query(c[None, :], math.inf)[0])
+    todo = d_c - np.hypot(ne[:, 0] - c[0], ne[:, 1] - c[1]) < upper
+    out = np.full(ne.shape[0], upper)
+    if todo.any():
+        bound = upper * (1.0 + 1e-9) + 1e-9
+        out[todo] = np.minimum(query(ne[todo], bound), upper)
+    return out
 
 
 class ObstacleFieldPolicy:
@@ -193,18 +254,31 @@ class ObstacleFieldPolicy:
         self.vehicle = vehicle_params(self.context)
         online = self.context.map_access == "online"
         self.obstacles = ObstacleField(self.context, remember=online, voxel_m=self.params.voxel_m)
+        self.localizer: Any = None
+        if getattr(self.params, "localize", "none") == "scan":
+            from corobot_env.baselines.localize import Localizer  # RHC's, same defaults
+
+            self.localizer = Localizer()
         self._travelled: list[FloatArray] = []
         self.status = ""
 
     def _begin_step(self, observation: Observation) -> tuple[FloatArray, FloatArray] | None:
-        """(pose, goal NED m) of this step, or None when inside the goal tolerance."""
+        """(pose, goal NED m) of this step, or None when inside the goal tolerance.
+
+        The pose is the fused one, or (``localize="scan"``) the localizer's correction of it by
+        matching the scan to the policy's own map: the prior map, or online the scans kept.
+        """
         pose = _pose(observation)
+        if self.localizer is not None:
+            field = self.obstacles
+            cmap = field.sensed if field.remember else field.prior
+            pose = np.asarray(self.localizer.correct(observation, self.context, cmap))
         self._travelled.append(pose.copy())
-        goal = goal_ned(observation)
+        goal = goal_ned(observation)  # the observation's goal is relative to the fused pose
         if float(np.hypot(*(goal - pose[:2]))) <= self.params.goal_tolerance_m:
             self.status = "at_goal"
             return None
-        self.obstacles.update(observation)
+        self.obstacles.update(observation, pose)
         return pose, goal
 
     def _travelled_ned(self) -> FloatArray:
@@ -270,10 +344,11 @@ class DWAPolicy(ObstacleFieldPolicy):
     def _choose(self, pose: FloatArray, goal: FloatArray, wheels_now: FloatArray) -> FloatArray:
         cand = self.window(wheels_now)
         traj = self.rollouts(pose, cand)
-        clear = self.obstacles.distance(traj[..., :2]) - self.context.footprint_radius_m
-        c_min = clear.min(axis=1)
-        c0 = float(self.obstacles.distance(pose[None, :2])[0]) - self.context.footprint_radius_m
-        margin = self.params.safety_margin_m
+        r, margin = self.context.footprint_radius_m, self.params.safety_margin_m
+        # clearance beyond margin + cap changes neither admissibility nor cost: cap the queries
+        upper = r + margin + self.params.clearance_cap_m
+        c_min = self.obstacles.distance(traj[..., :2], upper).min(axis=1) - r
+        c0 = float(self.obstacles.distance(pose[None, :2], upper)[0]) - r
         ok = c_min > margin if c0 > margin else c_min >= c0 - 1e-3
         if not ok.any():
             self.status = "turn"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -125,3 +126,80 @@ def test_wall_in_the_way_never_collides():
     sc = type(sc)("blocked", "test", (0.0, 0.0, 0.0), (6.0, 0.0), 12.0, 2.0)
     r = run_episode(env, DWAPolicy(), sc, 0, map_access="online")
     assert not r.collision and r.min_clearance_m >= 0.05
+
+
+@pytest.mark.parametrize("remember", [False, True])
+def test_capped_distance_is_exactly_the_distance_clipped_at_the_cap(remember):
+    rng = np.random.default_rng(3)
+    scan = rng.uniform(0.3, 6.0, 1081).astype(np.float32)
+    o = obs(scan=scan, scan_valid=np.ones(1081, np.float32))
+    field = ObstacleField(PolicyContext(map_access="online"), remember=remember, voxel_m=0.0)
+    field.update(o)
+    q = rng.uniform(-2.5, 2.5, (40, 25, 2))  # a DWA-shaped query, near and far from returns
+    full = field.distance(q)
+    assert np.isfinite(full).all()
+    for cap in (0.2, 0.7, 1.31, 50.0):
+        np.testing.assert_array_equal(field.distance(q, cap), np.minimum(full, cap))
+
+
+def test_dwa_acts_the_same_with_and_without_the_capped_queries(monkeypatch):
+    env = ToyEnv(wall((2.5, -3.0), (2.5, 0.4)), goal=(5.0, 0.0), max_episode_steps=60)
+    sc = type(toy_suite("corridor").scenario("straight"))(
+        "w", "test", (0.0, 0.0, 0.0), (5.0, 0.0), 6.0, 1.2
+    )
+    fast = run_episode(env, DWAPolicy(), sc, 0, map_access="online")
+    full = ObstacleField.distance
+    monkeypatch.setattr(ObstacleField, "distance", lambda self, q, upper_m=math.inf: full(self, q))
+    slow = run_episode(env, DWAPolicy(), sc, 0, map_access="online")
+    np.testing.assert_array_equal(fast.trajectory, slow.trajectory)
+    assert fast.min_clearance_m < 1.0  # the wall was near enough for the cap to matter
+
+
+class BiasedPose(ToyEnv):
+    """The toy world with the observation's pose off the truth by a fixed offset (as a drifted
+    EKF), the goal given relative to that pose (as the env does)."""
+
+    BIAS = np.array([0.2, -0.15, 0.0])
+
+    def _obs(self):
+        o = super()._obs()
+        pose = self.pose + self.BIAS
+        d = self.goal_ne - pose[:2]
+        bearing = math.atan2(d[1], d[0]) - pose[2]
+        o["pose"] = pose.astype(np.float32)
+        o["goal"] = np.array([math.hypot(*d), math.atan2(math.sin(bearing), math.cos(bearing))])
+        o["goal"] = o["goal"].astype(np.float32)
+        return o
+
+
+def room():
+    """A 10 m × 5 m room with a pillar: enough structure to pin a pose in N, E and yaw."""
+    corners = [(-1.0, -2.5), (9.0, -2.5), (9.0, 2.5), (-1.0, 2.5), (-1.0, -2.5)]
+    walls = [wall(a, b, 0.02) for a, b in itertools.pairwise(corners)]
+    return np.vstack([*walls, wall((3.0, 1.0), (3.0, 1.8), 0.02), wall((3.0, 1.8), (3.6, 1.8))])
+
+
+@pytest.mark.parametrize("name", ["dwa", "astar-pp", "apf"])
+def test_scan_localization_removes_a_pose_bias_on_the_prior_map(name):
+    from corobot_env.baselines.registry import make_policy
+
+    sc = type(toy_suite().scenario("straight"))("b", "test", (0.0, 0.0, 0.0), (6.0, -1.0), 6.1, 1.0)
+    end = {}
+    for localize in ("none", "scan"):
+        env = BiasedPose(room(), max_episode_steps=260)
+        policy = make_policy(name)
+        policy.params = type(policy.params)(localize=localize)
+        r = run_episode(env, policy, sc, 0, map_access="prior")
+        believed = np.array(policy._travelled)[:, :2]
+        end[localize] = np.hypot(*(believed[-1] - r.trajectory[-2, :2]))
+        assert not r.collision
+        if localize == "scan":
+            assert policy.localizer.accepted > 10
+            assert r.success
+    assert end["none"] == pytest.approx(np.hypot(0.2, 0.15), abs=1e-3)
+    assert end["scan"] < 0.05
+
+
+def test_localize_must_be_scan_or_none():
+    with pytest.raises(BaselineError, match="localize"):
+        DWAParams(localize="gps")
