@@ -389,23 +389,32 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
         self._ticks_per_m = (cfg.encoders.ticks_per_m_left, cfg.encoders.ticks_per_m_right)
 
     def _nav_step(self, pose0: F64, vl: float, vr: float, t0_ns: int) -> None:
-        """Simulate encoders, INS (its rate) and GPS (its rate) over the step; run the EKF."""
+        """Simulate encoders, INS (its rate) and GPS (its rate) over the step; run the EKF.
+
+        The true yaw at an INS sample is the arc's (:func:`diff_drive_step`'s formula, inline:
+        the INS needs no position); the full arc is evaluated only for a GPS fix.
+        """
         cfg, rng, ekf = self.config, self.np_random, self._ekf
         dt = (self._t_ns - t0_ns) * 1e-9
         before = self._encoders.counts.copy()
         counts = self._encoders.step(vl, vr, dt, rng)
         wl, wr = ((counts - before) / np.asarray(self._ticks_per_m) / dt).tolist()
-        t_ins = due_times(t0_ns, self._t_ns, cfg.ins.rate_hz)
-        t_gps = due_times(t0_ns, self._t_ns, cfg.gps.rate_hz) if cfg.gps.enabled else t_ins[:0]
-        times = t_ins.tolist() + t_gps.tolist()
-        for k in sorted(range(len(times)), key=times.__getitem__):
-            t = times[k]
-            truth = diff_drive_step(pose0, vl, vr, (t - t0_ns) * 1e-9, cfg.drive)
+        times = [(t, True) for t in due_times(t0_ns, self._t_ns, cfg.ins.rate_hz).tolist()]
+        if cfg.gps.enabled:
+            gps = due_times(t0_ns, self._t_ns, cfg.gps.rate_hz).tolist()
+            if gps:  # stable sort: at equal times the INS sample goes first, as before
+                times = sorted(times + [(t, False) for t in gps], key=lambda item: item[0])
+        rate = (vl - vr) / cfg.drive.effective_track_m  # yaw rate of the arc, rad/s
+        yaw0 = float(pose0[2])
+        yaw_sigma = cfg.ins.yaw_sigma_rad
+        for t, is_ins in times:
             ekf.predict_to(t, wl, wr)
-            if k < t_ins.size:
-                yaw = self._ins.sample(t, 0.0, 0.0, float(truth[2]), rng).yaw
-                ekf.update_ins_yaw(yaw, cfg.ins.yaw_sigma_rad)
+            if is_ins:
+                dpsi = rate * ((t - t0_ns) * 1e-9)
+                yaw = (yaw0 + dpsi + math.pi) % (2.0 * math.pi) - math.pi
+                ekf.update_ins_yaw(self._ins.sample_yaw(t, yaw, rng), yaw_sigma)
             else:
+                truth = diff_drive_step(pose0, vl, vr, (t - t0_ns) * 1e-9, cfg.drive)
                 fix = self._gps.sample(t, truth[:2], rng)
                 if fix is not None:
                     ekf.update_gps(fix.ne, fix.sigma_m)

@@ -227,13 +227,8 @@ class InsSim:
         """
         if not (math.isfinite(roll) and math.isfinite(pitch) and math.isfinite(yaw)):
             raise ModelError(f"InsSim.sample: attitude must be finite, got {roll, pitch, yaw!r}")
-        if self._t_ns is not None and t_ns < self._t_ns:
-            raise ModelError(f"InsSim.sample: time went back to {t_ns} ns from {self._t_ns} ns")
+        z = self._draw(t_ns, rng)
         p = self.params
-        z = rng.standard_normal(4)
-        dt = 0.0 if self._t_ns is None else (t_ns - self._t_ns) / NS_PER_S
-        self.yaw_bias += float(z[0]) * p.yaw_bias_walk_rad_per_sqrt_s * math.sqrt(dt)
-        self._t_ns = int(t_ns)
         yaw_meas = float(wrap_angle(yaw + self.yaw_bias + z[3] * p.yaw_sigma_rad))
         return InsSample(
             int(t_ns),
@@ -241,6 +236,25 @@ class InsSim:
             pitch + float(z[2]) * p.roll_pitch_sigma_rad,
             yaw_meas,
         )
+
+    def sample_yaw(self, t_ns: int, yaw: float, rng: np.random.Generator) -> float:
+        """Only the yaw (rad) of :meth:`sample` (same draws, same result): the env's hot path.
+
+        The true yaw must be finite (the env's own state; not re-checked here).
+        """
+        z = self._draw(t_ns, rng)
+        y = yaw + self.yaw_bias + float(z[3]) * self.params.yaw_sigma_rad
+        return (y + math.pi) % (2.0 * math.pi) - math.pi  # = wrap_angle, on a Python float
+
+    def _draw(self, t_ns: int, rng: np.random.Generator) -> FloatArray:
+        """The 4 normals of one sample; walks the bias to ``t_ns`` (time must not go back)."""
+        if self._t_ns is not None and t_ns < self._t_ns:
+            raise ModelError(f"InsSim.sample: time went back to {t_ns} ns from {self._t_ns} ns")
+        z = rng.standard_normal(4)
+        dt = 0.0 if self._t_ns is None else (t_ns - self._t_ns) / NS_PER_S
+        self.yaw_bias += float(z[0]) * self.params.yaw_bias_walk_rad_per_sqrt_s * math.sqrt(dt)
+        self._t_ns = int(t_ns)
+        return z
 
 
 # -- GPS -------------------------------------------------------------------------------------
