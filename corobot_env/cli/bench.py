@@ -19,6 +19,7 @@ import json
 import platform
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -115,9 +116,9 @@ def policy_parameters(name: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     except Exception as exc:  # a missing model is reported, not fatal here
         return {"error": str(exc)}
     found: dict[str, Any] = {}
-    for attr in ("params", "settings", "planner", "controller"):
+    for attr in ("params", "settings", "planner", "controller", "localizer"):
         obj = getattr(policy, attr, None)
-        obj = getattr(obj, "params", obj) if attr in ("planner", "controller") else obj
+        obj = getattr(obj, "params", obj) if attr in ("planner", "controller", "localizer") else obj
         if obj is not None and dataclasses.is_dataclass(obj) and not isinstance(obj, type):
             found[f"{attr}:{type(obj).__name__}"] = dataclasses.asdict(obj)
     return found
@@ -160,8 +161,25 @@ def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, A
     return tasks, kwargs, safety
 
 
+def _truth_loader(args: argparse.Namespace, tasks: list[Any]) -> Future[Any] | None:
+    """Load the truth for the plots in a thread while the episodes run (None: not needed).
+
+    The serial executor builds the env in this process anyway; a pool's workers do not, and
+    loading the world here afterwards would add its load time to the wall time.
+    """
+    from corobot_env.evaluation import bench
+
+    if args.no_plots or not tasks:
+        return None
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="truth")
+    future = pool.submit(bench.world_truth, tasks[0])
+    pool.shutdown(wait=False)
+    return future
+
+
 def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list[Any],
-           meta: dict[str, Any]) -> list[dict[str, Any]]:  # fmt: skip
+           meta: dict[str, Any], truth: Future[Any] | None = None,
+           ) -> list[dict[str, Any]]:  # fmt: skip
     """episodes.csv, summary.csv, params.json and the plots; returns the summary rows."""
     from corobot_env.evaluation import bench, report
 
@@ -176,7 +194,8 @@ def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list
 
         plots.plot_metrics(results, out / "metrics.png")
         scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in results)]
-        plots.plot_trajectories(results, bench.world_truth(tasks[0]), scenarios, out)
+        grid = truth.result() if truth is not None else bench.world_truth(tasks[0])
+        plots.plot_trajectories(results, grid, scenarios, out)
     return summary
 
 
@@ -193,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
     def progress(done: int, total: int) -> None:
         print(f"  {done}/{total} episodes ({time.perf_counter() - t0:.0f} s)", flush=True)
 
+    truth = _truth_loader(args, tasks) if args.executor != "serial" else None
     results = bench.run_bench(
         tasks, executor=args.executor, workers=args.workers, address=args.address,
         progress=progress,
@@ -205,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
         "split": args.split, "safety_distance_m": safety,
         "wall_s": round(time.perf_counter() - t0, 1), "versions": _versions(),
     }  # fmt: skip
-    summary = _write(args, suite, tasks, results, meta)
+    summary = _write(args, suite, tasks, results, meta, truth)
     print(report.format_table(summary))
     plots = "" if args.no_plots else ", plots"
     print(f"wrote {args.out}/episodes.csv, summary.csv, params.json{plots}")

@@ -116,3 +116,18 @@ def test_cli_rejects_bad_policy_arguments(tmp_path, capsys):
     assert "unknown parameters ['nope']" in capsys.readouterr().err
     assert main([*base, "--policies", "teleport"]) == 2
     assert "unknown policy 'teleport'" in capsys.readouterr().err
+
+
+def test_truth_for_the_plots_loads_in_a_thread_meanwhile():
+    import argparse
+
+    import numpy as np
+
+    from corobot_env.cli.bench import _truth_loader
+
+    ts = tasks(("apf",), seeds=1)
+    assert _truth_loader(argparse.Namespace(no_plots=True), ts) is None
+    future = _truth_loader(argparse.Namespace(no_plots=False), ts)
+    assert future is not None
+    grid = future.result(timeout=60)
+    np.testing.assert_array_equal(grid.occupied, bench.world_truth(ts[0]).occupied)
