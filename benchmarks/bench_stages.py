@@ -117,7 +117,7 @@ def terrain(quick: bool) -> Section:
 
 def _octomap(pts: np.ndarray, ours_s: float) -> str:
     try:
-        import octomap  # type: ignore[import-not-found]
+        import octomap  # type: ignore[import-not-found, unused-ignore]
     except ImportError:
         return "OctoMap: not installed (PyPI `octomap-python` or `pyoctomap`); no ratio."
     tree = octomap.OcTree(0.1)
@@ -238,7 +238,7 @@ def dwa_vs_pythonrobotics(quick: bool) -> Section:
     import gymnasium as gym
 
     import corobot_env  # noqa: F401
-    from corobot_env.baselines.dwa import DWAPolicy
+    from corobot_env.baselines.dwa import DWAParams, DWAPolicy
     from corobot_env.baselines.maps import scan_points_ned
     from corobot_env.baselines.policy import PolicyContext
 
@@ -249,10 +249,14 @@ def dwa_vs_pythonrobotics(quick: bool) -> Section:
         obs["scan"], obs["scan_valid"], ctx.beam_angles_rad, obs["pose"],
         range_min_m=ctx.range_min_m, range_max_m=ctx.range_max_m,
     )[:, :2]  # fmt: skip
-    ours = DWAPolicy()
-    ours.reset(context=ctx)
+    ours = DWAPolicy(DWAParams(localize="none"))  # the DWA alone, as the reference is
+
+    def fresh_act() -> None:
+        ours.reset(context=ctx)
+        ours.act(obs)
+
     n = 20 if quick else 60
-    ours_ms = timed(lambda: (ours.reset(context=ctx), ours.act(obs)), n)
+    ours_ms = timed(fresh_act, n)
     p = ours.params
     state = np.array([*obs["pose"], 0.0, 0.0], dtype=np.float64)
     goal = state[:2] + 5.0
@@ -320,6 +324,17 @@ def _motion(x: np.ndarray, u: tuple[float, float], dt: float) -> np.ndarray:
     return out
 
 
+def bench_loop(quick: bool) -> Section:
+    """Where ``corobot bench``'s time goes (profile_bench.py: CPU per act, step, start-up)."""
+    mod = peer("profile_bench")
+    if mod is None:
+        return "Bench episodes", "profile_bench.py not present."
+    ids = ["easy-test-030", "easy-test-035"] if quick else []
+    argv = ["--scenarios", ",".join(ids)] if ids else []
+    body = captured(mod.main, argv)
+    return "Bench episodes, CPU time per policy (profile_bench.py, campus-easy test)", body
+
+
 SECTIONS: dict[str, Callable[[argparse.Namespace], Section]] = {
     "fusion": lambda a: fusion(a.repeat),
     "terrain": lambda a: terrain(a.quick),
@@ -328,6 +343,7 @@ SECTIONS: dict[str, Callable[[argparse.Namespace], Section]] = {
     "rhc": lambda a: rhc_replan(a.quick),
     "baselines": lambda a: baselines(a.quick),
     "dwa": lambda a: dwa_vs_pythonrobotics(a.quick),
+    "bench": lambda a: bench_loop(a.quick),
 }
 
 
