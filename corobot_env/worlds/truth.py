@@ -1,7 +1,8 @@
 """The truth a world simulates, from a registered cloud (pure functions on arrays).
 
 The truth is the occupancy of the raw returns and the space observed free by carving the rays
-of each scan.
+of each scan: every returned ray up to its return (or a caller's cut, ``max_m``); beams that
+returned nothing are not carved (no return says nothing about where free space ends).
 
 Grids are indexed ``[i, j]`` with ``i`` along North and ``j`` along East; cell ``(i, j)``
 covers ``N ∈ [n0 + i·res, n0 + (i+1)·res)``, ``E ∈ [e0 + j·res, e0 + (j+1)·res)``. A return is
@@ -77,6 +78,8 @@ def rasterize(raster: Raster, ne: F64) -> Bool2:
 
 def carve_free(raster: Raster, origins_ne: F64, ends_ne: F64, max_m: float) -> Bool2:
     """Cells (H, W) crossed by the rays ``origin → end`` (m, N-E), each cut at ``max_m`` m.
+
+    ``max_m`` may be ``math.inf``: every ray is carved up to its end.
 
     The terrain's exact grid traversal (:func:`corobot_env.terrain.carving.carve_rays`) walks
     each ray; a cell is observed free when at least one ray passed through it. The cell of a

@@ -130,5 +130,8 @@ def test_every_shipped_scenario_is_reachable_on_the_campus_prior_map(campus_worl
         rows = prior_reachability(campus_world, suite, suite.prior_margin_m)
         assert all(math.isfinite(r.prior_shortest_m) for r in rows), name
         if name == "campus-easy":
-            ratios = [r.prior_shortest_m / s.straight_m for r, s in zip(rows, suite.scenarios, strict=True)]
+            ratios = [
+                r.prior_shortest_m / s.straight_m
+                for r, s in zip(rows, suite.scenarios, strict=True)
+            ]
             assert max(ratios) <= EASY_MAX_RATIO + 1e-9

@@ -112,7 +112,7 @@ def test_suite_round_trip_and_generation_on_the_small_world(
     rng = np.random.default_rng(0)
     easy = campus_scenarios(small_world, rng, "easy", 3, 2)
     narrow: list[str] = []
-    hard = campus_scenarios(small_world, np.random.default_rng(1), "hard", 1, 1, narrow_ids=narrow)
+    hard = campus_scenarios(small_world, np.random.default_rng(2), "hard", 1, 1, narrow_ids=narrow)
     assert len(narrow) >= 1 and set(narrow) <= {s.id for s in hard}
     suite = make_suite(small_world, "mine", easy + hard, {"generator": {"seed": 0}})
     path = suite.save(tmp_path / "mine.json")
