@@ -96,6 +96,11 @@ def bench_table(folder: Path) -> str:
         f"{meta['executor']}, wall {meta['wall_s']} s, "
         f"safety distance {meta['safety_distance_m']} m"
     )
+    load = meta.get("load_average")
+    if load:
+        info += (
+            f", load average (1, 5, 15 min) {load['start']} at the start, {load['end']} at the end"
+        )
     return "\n".join([info, "", head, sep, *body])
 
 

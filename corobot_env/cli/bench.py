@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import importlib
 import json
+import os
 import platform
 import sys
 import time
@@ -124,6 +125,11 @@ def policy_parameters(name: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     return found
 
 
+def _load() -> list[float]:
+    """The 1, 5 and 15 min load averages (how far to trust wall times on a shared machine)."""
+    return [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else []
+
+
 def _versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -207,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
     suite = load_suite(args.suite)
     tasks, kwargs, safety = _tasks(args, suite)
     print(f"corobot bench: {len(tasks)} episodes on {suite.name} ({args.executor})", flush=True)
-    t0 = time.perf_counter()
+    t0, load0 = time.perf_counter(), _load()
 
     def progress(done: int, total: int) -> None:
         print(f"  {done}/{total} episodes ({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -224,6 +230,7 @@ def run(args: argparse.Namespace) -> int:
         "seeds": [args.seed0 + k for k in range(args.seeds)], "executor": args.executor,
         "split": args.split, "safety_distance_m": safety,
         "wall_s": round(time.perf_counter() - t0, 1), "versions": _versions(),
+        "load_average": {"start": load0, "end": _load()},
     }  # fmt: skip
     summary = _write(args, suite, tasks, results, meta, truth)
     print(report.format_table(summary))

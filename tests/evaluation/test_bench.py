@@ -103,6 +103,8 @@ def test_cli_writes_csvs_params_and_plots(tmp_path, capsys):
     params = json.loads((out / "params.json").read_text())
     assert params["policies"]["apf"]["params:ApfParams"]["k_rep"] == 0.1
     assert params["map_access"] == "prior"
+    assert len(params["load_average"]["start"]) == len(params["load_average"]["end"]) == 3
+    assert "localizer:LocalizeParams" in params["policies"]["apf"]
     assert (out / "metrics.png").stat().st_size > 10_000
     assert (out / "trajectories_straight.png").stat().st_size > 10_000
     printed = capsys.readouterr().out
