@@ -70,3 +70,16 @@ def test_curriculum_level_ramps_linearly_to_all_scenarios() -> None:
     assert c.level(0.5) == pytest.approx(1.0)
     assert c.level(0.9) == pytest.approx(1.0)
     assert CurriculumParams(enabled=False).level(0.0) == 1.0
+
+
+def test_reward_weights_reach_the_training_env_only_when_changed() -> None:
+    from corobot_env.baselines.rl.envs import env_kwargs
+
+    assert "reward" not in env_kwargs(TrainConfig(), "campus-easy")
+    cfg = TrainConfig.from_dict({"reward": {"collision": -20.0}})
+    kwargs = env_kwargs(cfg, "campus-easy")
+    assert kwargs["reward"]["collision"] == -20.0 and kwargs["reward"]["goal"] == 10.0
+    with pytest.raises(RLError, match="collision"):
+        TrainConfig.from_dict({"reward": {"collision": float("nan")}})
+    with pytest.raises(RLError, match=r"\[reward\]: unknown keys \['clearance'\]"):
+        TrainConfig.from_dict({"reward": {"clearance": -1.0}})

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from corobot_env.baselines.rl.errors import RLError
+from corobot_env.envs.rewards import RewardWeights
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -175,6 +176,7 @@ NESTED: dict[str, type] = {
     "ppo": PPOParams,
     "sac": SACParams,
     "curriculum": CurriculumParams,
+    "reward": RewardWeights,
 }
 
 
@@ -206,6 +208,7 @@ class TrainConfig:
     ppo: PPOParams = field(default_factory=PPOParams)
     sac: SACParams = field(default_factory=SACParams)
     curriculum: CurriculumParams = field(default_factory=CurriculumParams)
+    reward: RewardWeights = field(default_factory=RewardWeights)
 
     def __post_init__(self) -> None:
         _need(self.algo in ALGOS, f"unknown algorithm {self.algo!r}; use one of {ALGOS}")

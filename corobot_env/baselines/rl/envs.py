@@ -10,6 +10,7 @@ first) is set from the learner through ``VecEnv.env_method("set_curriculum_level
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 
 from corobot_env.baselines.rl.config import TrainConfig
 from corobot_env.baselines.rl.errors import RLError
+from corobot_env.envs.rewards import RewardWeights
 
 ENV_ID = "Corobot-RHC-v0"
 
@@ -127,10 +129,15 @@ def split_pool(suite: Any, config: TrainConfig) -> tuple[tuple[Any, ...], tuple[
 
 
 def env_kwargs(config: TrainConfig, suite_ref: str) -> dict[str, Any]:
-    """``gym.make`` arguments of the training envs (the suite's world, train split)."""
+    """``gym.make`` arguments of the training envs (the suite's world, train split).
+
+    The reward weights go in only when the config changes them from the env's defaults.
+    """
     kwargs: dict[str, Any] = {"suite": suite_ref, "split": "train"}
     if config.max_episode_steps:
         kwargs["max_episode_steps"] = config.max_episode_steps
+    if config.reward != RewardWeights():  # training reward weights (evaluation counts success)
+        kwargs["reward"] = dataclasses.asdict(config.reward)
     return kwargs
 
 
