@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_rhc.py [--reps 300] [--seed 0] [--json out.json]
+    python benchmarks/bench_rhc.py --closed-loop [--seed 0]   # match rate on the real campus
 
 The map is a synthetic campus (building outlines, walls, posts and cones as raw points every
 5 cm over 80 m × 80 m, about 30k points), queried through :class:`PointClearanceMap` (3-D and
@@ -17,6 +18,11 @@ default settings) on the same maps: a synthetic scan (the nearest map point in e
 bearing bin within 30 m of a free pose, i.e. what a LIDAR would see), fitted from a guess
 0.15 m / 1.5° off; the policy matches every ``LocalizeParams.every``-th period, so its mean
 cost per ``act`` is the match time over that.
+
+``--closed-loop`` instead drives the thesis closed loop (``run_demo``: thesis-A-B, prior map)
+once per match rate (``localize="none"``, and ``every`` = 1, 2, 5, 10) and prints the CPU time
+of ``RHCPolicy.act`` (``time.thread_time``, so a loaded machine does not inflate it), whether B
+was reached and the planner's worst pose error (needs the campus world: ~30 s to build once).
 """
 
 from __future__ import annotations
@@ -184,12 +190,71 @@ def maps_under_test(points: np.ndarray) -> dict:
     return maps
 
 
+def closed_loop(seed: int) -> None:
+    """CPU time per ``act`` on the real campus for each match rate (see the module doc)."""
+    import dataclasses
+
+    from corobot_env.baselines import rhc_policy
+    from corobot_env.demo.config import DemoConfig
+    from corobot_env.demo.run import run_demo
+
+    original, cpu = rhc_policy.RHCPolicy.act, []
+
+    def timed(self, observation):
+        c0 = time.thread_time()
+        action = original(self, observation)
+        cpu.append(1e3 * (time.thread_time() - c0))
+        return action
+
+    rhc_policy.RHCPolicy.act = timed  # type: ignore[method-assign]
+    print(f"thesis-A-B, prior map, seed {seed}; load {os.getloadavg()[0]:.2f}\n")
+    print("| localize / every | reached B | pose error max m | act CPU mean / p95 ms | "
+          "match median ms (wall) | steps |")  # fmt: skip
+    print("| --- | --- | ---: | ---: | ---: | ---: |")
+    base = rhc_policy.RHCPolicyParams()
+    for loc, every in (("none", 1), ("scan", 1), ("scan", 2), ("scan", 5), ("scan", 10)):
+        settings = dataclasses.replace(
+            base,
+            localize=loc,
+            localization=dataclasses.replace(base.localization, every=every),
+        )
+        cfg = DemoConfig(seed=seed, localize=loc, progress=False, animation=False)
+        cpu.clear()
+        with _Settings(settings):
+            s = run_demo(cfg).summary
+        reached = "yes" if s["success"] else "no"
+        print(f"| {loc} / {every} | {reached} | {s['planner_pose_error_m_max']:.3f} | "
+              f"{np.mean(cpu):.2f} / {np.percentile(cpu, 95):.2f} | "
+              f"{s['localize_ms_median']:.2f} | {s['steps']} |")  # fmt: skip
+    rhc_policy.RHCPolicy.act = original  # type: ignore[method-assign]
+
+
+class _Settings:
+    """Make ``DemoConfig.policy_settings`` return ``settings`` inside the block."""
+
+    def __init__(self, settings) -> None:
+        from corobot_env.demo.config import DemoConfig
+
+        self.cls, self.settings = DemoConfig, settings
+
+    def __enter__(self) -> None:
+        self.saved = self.cls.policy_settings
+        self.cls.policy_settings = lambda _self: self.settings  # type: ignore[method-assign]
+
+    def __exit__(self, *exc) -> None:
+        self.cls.policy_settings = self.saved  # type: ignore[method-assign]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=300, help="replans per setting (thesis row)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write the figures to this JSON file")
+    ap.add_argument("--closed-loop", action="store_true", help="match rate on the real campus")
     args = ap.parse_args()
+    if args.closed_loop:
+        closed_loop(args.seed)
+        return
     points = campus(args.seed)
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
     print(f"map: synthetic campus, {len(points)} raw points; goal B = {GOAL[:2].tolist()} m\n")

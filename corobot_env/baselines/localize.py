@@ -243,7 +243,9 @@ class Localizer:
         correction: (3,) SE(2) transform applied to the fused pose (N m, E m, yaw rad).
         matches, accepted: matches tried and accepted this episode.
         match_ms: wall time of every match, ms.
-        last_ok: whether the latest match (this period's, if any) was accepted.
+        last_ok: whether this period matched and the match was accepted.
+        last_due: whether this period was a matching period (``every``-th, map not sparse).
+        failed_run: matches failed in a row (0 after an accepted one).
     """
 
     def __init__(self, params: LocalizeParams | None = None) -> None:
@@ -257,7 +259,8 @@ class Localizer:
         self.matches = self.accepted = 0
         self.match_ms: list[float] = []
         self._step = 0
-        self.last_ok = False
+        self.last_ok = self.last_due = False
+        self.failed_run = 0
 
     def correct(self, observation: Observation, ctx: PolicyContext, cmap: Any) -> F64:
         """The corrected (N m, E m, yaw rad) for this period's observation (NED, fused frame)."""
@@ -265,26 +268,34 @@ class Localizer:
         pose = compose(self.correction, fused)
         due, self._step = self._step % self.params.every == 0, self._step + 1
         self.last_ok = False
-        if not due or cmap is None or _size(cmap) < self.params.min_map_points:
+        self.last_due = due and cmap is not None and _size(cmap) >= self.params.min_map_points
+        if not self.last_due:
             return pose
         body = scan_body_points(observation, ctx, self.params.match.beam_stride)
-        if body.shape[0] < self.params.match.min_points:
-            return pose
         t0 = time.perf_counter()
-        found = self.matcher.match(cmap, body, pose, fused if self.params.anchored else None)
+        ok, found = self._fit(cmap, body, pose, fused)
         self.match_ms.append(1e3 * (time.perf_counter() - t0))
         self.matches += 1
-        if not found.ok:
+        if not ok:
+            self.failed_run += 1
             return pose
-        correction = compose(found.pose, inverse(fused))
-        offset = compose(correction, fused)[:2] - fused[:2]
-        if float(np.hypot(*offset)) > self.params.max_offset_m:
-            return pose
-        if abs(float(correction[2])) > self.params.max_offset_rad:
-            return pose
-        self.correction, self.last_ok = correction, True
+        self.correction = compose(found, inverse(fused))
+        self.last_ok, self.failed_run = True, 0
         self.accepted += 1
-        return np.asarray(found.pose, dtype=np.float64)
+        return found
+
+    def _fit(self, cmap: Any, body: F64, pose: F64, fused: F64) -> tuple[bool, F64]:
+        """One match from ``pose``, gated by the correction's offset from the EKF."""
+        if body.shape[0] < self.params.match.min_points:
+            return False, pose
+        found = self.matcher.match(cmap, body, pose, fused if self.params.anchored else None)
+        if not found.ok:
+            return False, pose
+        correction = compose(found.pose, inverse(fused))
+        offset = float(np.hypot(*(found.pose[:2] - fused[:2])))
+        if offset > self.params.max_offset_m or abs(correction[2]) > self.params.max_offset_rad:
+            return False, pose
+        return True, np.asarray(found.pose, dtype=np.float64)
 
 
 def _size(cmap: Any) -> int:

@@ -55,7 +55,11 @@ class RHCPolicyParams:
     check_blocked: bool = True  # replan as soon as the rest of the plan is no longer clear
     localize: Literal["scan", "none"] = "scan"  # correct the fused pose by scan-to-map matching
     localization: LocalizeParams = field(default_factory=LocalizeParams)  # rate, gates, matcher
-    insert_unmatched: bool = True  # online: insert scans of periods without an accepted match
+    # online, with localize="scan": which scans enter the map ("always": every period's, at
+    # the corrected pose; "due": the matching periods' only; "accepted": only after an accepted
+    # match, or after ``max_failed`` failed matches in a row, so new ground still gets mapped)
+    insert: Literal["always", "due", "accepted"] = "accepted"
+    max_failed: int = 2  # failed matches in a row after which "accepted" inserts anyway
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.replan_timeout_s) and self.replan_timeout_s > 0.0):
@@ -68,6 +72,10 @@ class RHCPolicyParams:
             raise BaselineError(f"voxel_m={self.voxel_m} must be finite and ≥ 0")
         if self.localize not in ("scan", "none"):
             raise BaselineError(f"localize={self.localize!r} must be 'scan' or 'none'")
+        if self.insert not in ("always", "due", "accepted"):
+            raise BaselineError(f"insert={self.insert!r}: 'always', 'due' or 'accepted'")
+        if not (isinstance(self.max_failed, int) and self.max_failed >= 1):
+            raise BaselineError(f"max_failed={self.max_failed} must be an integer ≥ 1")
 
 
 @dataclass
@@ -205,15 +213,15 @@ class RHCPolicy:
         return pos, psi
 
     def _insert_now(self) -> bool:
-        """Insert this period's scan?
-
-        Always by default; with ``insert_unmatched=False`` only after an accepted match, or
-        while the map is still too sparse to match against.
-        """
-        loc = self.localizer
-        if loc is None or self.settings.insert_unmatched or loc.last_ok:
+        """Insert this period's scan? (``settings.insert``; always while the map is sparse)."""
+        loc, mode = self.localizer, self.settings.insert
+        if loc is None or mode == "always" or loc.last_ok:
             return True
-        return _map_size(self.map) < loc.params.min_map_points
+        if _map_size(self.map) < loc.params.min_map_points:
+            return True
+        if mode == "due":
+            return loc.last_due
+        return loc.last_due and loc.failed_run >= self.settings.max_failed
 
     def _pose(self, observation: Observation) -> tuple[npt.NDArray[np.float64], float]:
         missing = [k for k in _KEYS if k not in observation]

@@ -55,7 +55,9 @@ def returns(campus: Any) -> cKDTree:
     return cKDTree(cloud.points[keep, :2])
 
 
-def _assert_reached_clear(result: DemoResult, campus: Any, returns: cKDTree) -> None:
+def _assert_reached_clear(
+    result: DemoResult, campus: Any, returns: cKDTree, pose_error_m: float = 0.15
+) -> None:
     s, true = result.summary, result.trace.true
     assert s["scenario"] == "thesis-A-B"
     assert s["success"], f"did not reach B: {s}"
@@ -67,24 +69,28 @@ def _assert_reached_clear(result: DemoResult, campus: Any, returns: cKDTree) -> 
     gap, _ = returns.query(true[:, :2])
     assert gap.min() >= FOOTPRINT_RADIUS_M, f"closest raw return {gap.min():.3f} m"
     assert s["min_clearance_m"] > 0.0
-    # The planner's (scan-matched) pose stayed within a few cm of the truth.
-    assert s["localize"] == "scan" and s["planner_pose_error_m_max"] < 0.15
+    # The planner's (scan-matched) pose stayed close to the truth.
+    assert s["localize"] == "scan" and s["planner_pose_error_m_max"] < pose_error_m
 
 
 def test_the_thesis_loop_reaches_b_with_the_prior_map(campus: Any, returns: cKDTree) -> None:
     result = run_demo(DemoConfig(seed=0, progress=False, animation=False))
+    assert result.summary["localize"] == "scan"  # RHCPolicyParams' default, as RHCPolicy()
     _assert_reached_clear(result, campus, returns)
     s = result.summary
     assert s["map_access"] == "prior" and math.isnan(s["map_insert_ms_median"])  # never inserts
     assert s["planner"]["paths"] == 343 and s["replans"] >= 10
+    assert s["localizer_matches"][0] >= 0.9 * s["localizer_matches"][1] > 0
 
 
-def test_the_thesis_loop_reaches_b_mapping_online(campus: Any, returns: cKDTree) -> None:
-    # Online, the map (and the scan-matched pose) lives in the frame of the start estimate, so
-    # reaching the 0.3 m radius depends on the EKF's start and INS heading errors: seeds 1, 3
-    # and 4 of 0–4 reach B (docs/demo.md). Seed 3 is one that does.
-    cfg = DemoConfig(map_access="online", seed=3, progress=False, animation=False)
+# Every seed of the table in docs/demo.md (0–5), not a hand-picked one; ~3–5 s each here.
+@pytest.mark.parametrize("seed", range(6))
+def test_the_thesis_loop_reaches_b_mapping_online(seed: int, campus: Any, returns: cKDTree) -> None:
+    cfg = DemoConfig(map_access="online", seed=seed, progress=False, animation=False)
     result = run_demo(cfg)
-    _assert_reached_clear(result, campus, returns)
+    # Online the map lives in the frame of the start estimate (EKF σ 5 cm, 1°) and carries the
+    # matching drift: 0.18–0.30 m pose error at worst over seeds 0–5 (docs/demo.md).
+    _assert_reached_clear(result, campus, returns, pose_error_m=0.35)
     s = result.summary
     assert s["map_access"] == "online" and s["map_insert_ms_median"] > 0.0
+    assert s["localizer_matches"][0] >= 0.9 * s["localizer_matches"][1] > 0

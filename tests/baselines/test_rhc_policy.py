@@ -81,13 +81,18 @@ def test_online_policy_maps_its_scans_and_times_insertion_apart(localize, tolera
     policy = RHCPolicy(settings=RHCPolicyParams(localize=localize))
     ctx = PolicyContext(goal_ned=(*goal, 0.0))
     run_loop(points, start, goal, policy, ctx, t_max=3.0)
-    assert len(policy.stats.insert_ms) == 30 and len(policy.stats.plan_ms) == policy.stats.replans
+    stats = policy.stats
+    assert len(stats.plan_ms) == stats.replans
+    if localize == "none":  # every period's scan
+        assert len(stats.insert_ms) == 30
+    else:  # every scan while the map is sparse, then only after an accepted match (every 5th)
+        assert 0 < stats.matches_accepted == stats.matches <= 6
+        assert stats.matches_accepted < len(stats.insert_ms) < 30
     # The map holds the walls it saw, and nothing that is not near a wall. The sim's fused
     # pose is the truth; scan matching (to the map of the first scans) may slide it a few cm
     # along the corridor, where only the rippled chamfer field of the wall points constrains it.
     d = cKDTree(points[:, :2]).query(policy.map.points)[0]
     assert len(policy.map) > 200 and d.max() < tolerance
-    assert policy.stats.matches == (3 if localize == "scan" else 0)
 
 
 def test_failed_replan_holds_on_prior_and_looks_online():
