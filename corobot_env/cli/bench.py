@@ -1,9 +1,10 @@
 """``corobot bench``: every policy × scenario × seed of a suite, with CSVs, a table and plots.
 
 Writes to ``--out DIR``: ``episodes.csv`` (one row per episode), ``summary.csv`` (per policy and
-suite), ``params.json`` (every policy's parameters, the suite, seeds and versions),
-``metrics.png`` (bars with spread) and ``trajectories_<scenario>.png`` (every policy's true
-paths over the truth map); prints the summary table.
+suite), ``traces.npz`` (every episode's true and fused poses), ``params.json`` (every policy's
+parameters, the suite, seeds, versions, wall time and load average), ``metrics.png`` (bars with
+spread) and ``trajectories_<scenario>.png`` (every policy's true paths over the truth map);
+prints the summary table.
 
 Example::
 
@@ -192,6 +193,7 @@ def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     report.write_episodes(results, out / "episodes.csv")
+    report.write_traces(results, out / "traces.npz")
     summary = report.summarize(results)
     report.write_csv(summary, out / "summary.csv")
     (out / "params.json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
@@ -235,5 +237,5 @@ def run(args: argparse.Namespace) -> int:
     summary = _write(args, suite, tasks, results, meta, truth)
     print(report.format_table(summary))
     plots = "" if args.no_plots else ", plots"
-    print(f"wrote {args.out}/episodes.csv, summary.csv, params.json{plots}")
+    print(f"wrote {args.out}/episodes.csv, summary.csv, traces.npz, params.json{plots}")
     return 0

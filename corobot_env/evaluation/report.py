@@ -87,6 +87,37 @@ def write_episodes(results: Sequence[EpisodeResult], path: str | os.PathLike[str
     return write_csv([r.row() for r in results], path)
 
 
+def _trace_key(r: EpisodeResult) -> str:
+    return f"{r.policy}/{r.scenario}/{r.seed}"
+
+
+def write_traces(results: Sequence[EpisodeResult], path: str | os.PathLike[str]) -> Path:
+    """``traces.npz``: each episode's true and fused (T + 1, 3) poses [N m, E m, yaw rad].
+
+    Keys ``"<policy>/<scenario>/<seed>/true"`` and ``".../fused"`` (for diagnosing episodes
+    after the run without running them again; :func:`read_traces` reads them back).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, Any] = {}
+    for r in results:
+        arrays[f"{_trace_key(r)}/true"] = np.asarray(r.trajectory, dtype=np.float64)
+        arrays[f"{_trace_key(r)}/fused"] = np.asarray(r.fused_trajectory, dtype=np.float64)
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    return path
+
+
+def read_traces(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
+    """``{"<policy>/<scenario>/<seed>": {"true": (T+1, 3), "fused": (T+1, 3)}}`` from traces.npz."""
+    out: dict[str, dict[str, Any]] = {}
+    with np.load(path) as data:
+        for key in data.files:
+            episode, _, kind = key.rpartition("/")
+            out.setdefault(episode, {})[kind] = data[key]
+    return out
+
+
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion (95 % by default), rounded to 3 places."""
     if n == 0:

@@ -104,6 +104,11 @@ def test_cli_writes_csvs_params_and_plots(tmp_path, capsys):
     assert params["policies"]["apf"]["params:ApfParams"]["k_rep"] == 0.1
     assert params["map_access"] == "prior"
     assert len(params["load_average"]["start"]) == len(params["load_average"]["end"]) == 3
+    traces = report.read_traces(out / "traces.npz")
+    assert sorted(traces) == ["apf/straight/0", "astar-pp/straight/0"]
+    for r in episodes:
+        t = traces[f"{r['policy']}/straight/0"]
+        assert t["true"].shape == t["fused"].shape == (int(r["steps"]) + 1, 3)
     assert "localizer:LocalizeParams" in params["policies"]["apf"]
     assert (out / "metrics.png").stat().st_size > 10_000
     assert (out / "trajectories_straight.png").stat().st_size > 10_000
