@@ -310,7 +310,12 @@ def test_deploy_drives_the_emulated_corobot_to_its_goal_in_the_campus(tmp_path):
                        "--quiet", "--out", str(tmp_path / "campus"))  # fmt: skip
     assert rc == 0, text
     summary = json.loads((tmp_path / "campus" / "summary.json").read_text())
-    assert summary["world"] == "freiburg-campus" and summary["goal_ne"] == [17.225, 2.875]
+    from corobot_env.worlds.scenarios import load_suite
+
+    suite_name, scenario_id = load_robot("emulated").emulation.scenario.split(":")
+    goal = next(s.goal for s in load_suite(suite_name).scenarios if s.id == scenario_id)
+    assert summary["world"] == "freiburg-campus"
+    assert summary["goal_ne"] == pytest.approx(list(goal[:2]))
     assert summary["truth_distance_m"] <= 0.45 and summary["bag_messages"]["/scan"] > 500
 
 
