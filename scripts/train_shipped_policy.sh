@@ -3,8 +3,11 @@
 # 2 CPU cores). Writes ppo-campus-easy.{zip,vecnormalize.pkl,json} (model, VecNormalize
 # statistics, sidecar with config + observation-layout fingerprint), .curve.png (training curve)
 # and .eval.json (`corobot eval` on the campus-easy test split, 2 seeds per scenario).
+# The shipped model is the run's periodic checkpoint with the highest success rate on the
+# validation pool (held-out *train* pairs), the latest among ties
+# (corobot_env.baselines.rl.select), else the final model; the test split is only evaluated.
 #
-#   nice -n 10 bash scripts/train_shipped_policy.sh            # RUN=folder for the run's files
+#   nice -n 5 bash scripts/train_shipped_policy.sh             # RUN=folder for the run's files
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python}
@@ -13,7 +16,9 @@ DEST=corobot_env/data/policies
 NAME=ppo-campus-easy
 rm -rf "$RUN"
 "$PY" -m corobot_env.cli train --config "$DEST/$NAME.train.toml" --out "$RUN" --no-progress
-for ext in zip vecnormalize.pkl json; do cp "$RUN/ppo.$ext" "$DEST/$NAME.$ext"; done
+SRC=$("$PY" -m corobot_env.baselines.rl.select "$RUN")
+echo "shipping $SRC"
+for ext in zip vecnormalize.pkl json; do cp "$SRC.$ext" "$DEST/$NAME.$ext"; done
 cp "$RUN/curve.png" "$DEST/$NAME.curve.png"
 "$PY" -m corobot_env.cli eval --policy ppo --suite campus-easy --episodes 20 --out "$RUN/eval"
 cp "$RUN/eval/eval.json" "$DEST/$NAME.eval.json"

@@ -44,3 +44,15 @@ def test_shipped_evaluation_is_of_the_shipped_model_on_the_test_split() -> None:
     assert ev["layout_digest"] == side["layout_digest"]
     assert ev["num_timesteps"] == side["num_timesteps"]
     assert ev["summary"]["success_rate"] == pytest.approx(ev["successes"] / ev["episodes"])
+
+
+def test_shipped_policy_was_trained_on_the_current_suite_train_split_only() -> None:
+    from corobot_env.worlds.scenarios import load_suite
+
+    stem = stem_of(shipped_policy_path("ppo"))
+    side = json.loads(stem.with_name(stem.name + ".json").read_text())
+    suite = load_suite(side["suite"]["name"])
+    assert side["suite"]["world_hash"] == suite.world_hash  # else: retrain (new world/suite)
+    seen = set(side["train_scenarios"]) | set(side["validation_scenarios"])
+    assert seen <= {s.id for s in suite.split("train")}
+    assert not seen & {s.id for s in suite.split("test")}

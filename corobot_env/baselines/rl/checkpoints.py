@@ -53,11 +53,16 @@ def versions() -> dict[str, str]:
     return out
 
 
+# The last rollout observations (raw, one per env: 8.7 kB each, twice) would make the zip grow
+# with n_envs; a resumed run resets its envs instead (SB3 does when ``_last_obs`` is None).
+UNSAVED = ("_last_obs", "_last_original_obs")
+
+
 def save_agent(model: Any, vecnormalize: Any, stem: str | Path, meta: dict[str, Any]) -> Path:
     """Write ``stem.zip``, ``stem.vecnormalize.pkl`` (if any) and ``stem.json``; returns the zip."""
     stem = stem_of(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
-    model.save(str(stem) + ".zip")
+    model.save(str(stem) + ".zip", exclude=list(UNSAVED))
     if vecnormalize is not None:
         vecnormalize.save(str(vecnormalize_path(stem)))
     side = {
