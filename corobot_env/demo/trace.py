@@ -62,7 +62,7 @@ class TracingPolicy:
         step = len(self._fused)
         fused = np.asarray(observation["pose"], dtype=np.float64).reshape(3)
         self._fused.append(fused)
-        used = getattr(self.policy, "last_pose", None)  # a localizing wrapper's corrected pose
+        used = getattr(self.policy, "last_pose", None)  # RHCPolicy: the (scan-corrected) pose
         self._used.append(fused if used is None else np.asarray(used, dtype=np.float64))
         self.plan_steps.extend([step] * (len(self.policy.plans) - len(self.plan_steps)))
         if self.on_step is not None:
@@ -80,7 +80,7 @@ class TracingPolicy:
 
     @property
     def used(self) -> F64:
-        """(T, 3) the pose the planner used: the fused one, or a localizer's correction."""
+        """(T, 3) the pose the planner used: the fused one, or the policy's scan-matched one."""
         return np.array(self._used, dtype=np.float64).reshape(-1, 3)
 
 
