@@ -8,6 +8,11 @@
   :mod:`~corobot_env.baselines.rhc`: the receding-horizon tree search (thesis ch. 4.2).
 - :mod:`~corobot_env.baselines.controller`: the PI waypoint controller (thesis ch. 5.2).
 - :mod:`~corobot_env.baselines.rhc_policy`: ``RHCPolicy``, the thesis closed loop (ch. 6.3).
+- :mod:`~corobot_env.baselines.localize`: scan-to-map pose correction (``Localizer``,
+  ``ScanMatcher``), used by RHC and the map-based baselines (an addition to the thesis).
+- :mod:`~corobot_env.baselines.dwa`, :mod:`~corobot_env.baselines.astar_pp`,
+  :mod:`~corobot_env.baselines.apf`: the planners RHC is compared with; every policy by name
+  through :func:`~corobot_env.baselines.registry.make_policy`.
 """
 
 from corobot_env.baselines.controller import (
@@ -17,6 +22,7 @@ from corobot_env.baselines.controller import (
     command_to_action,
 )
 from corobot_env.baselines.errors import BaselineError
+from corobot_env.baselines.localize import LocalizeParams, Localizer, ScanMatcher, ScanMatchParams
 from corobot_env.baselines.maps import ClearanceMap, Occupancy, PointClearanceMap
 from corobot_env.baselines.policy import Overlay, Policy, PolicyContext, SB3Policy
 from corobot_env.baselines.rhc import Plan, PlanStatus, RHCPlanner
@@ -26,6 +32,8 @@ from corobot_env.baselines.rhc_policy import RHCPolicy, RHCPolicyParams
 __all__ = [
     "BaselineError",
     "ClearanceMap",
+    "LocalizeParams",
+    "Localizer",
     "Occupancy",
     "Overlay",
     "PIParams",
@@ -39,6 +47,8 @@ __all__ = [
     "RHCPolicy",
     "RHCPolicyParams",
     "SB3Policy",
+    "ScanMatchParams",
+    "ScanMatcher",
     "WaypointController",
     "WheelCommand",
     "command_to_action",
