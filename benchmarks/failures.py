@@ -94,6 +94,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("bench", type=Path, help="a corobot bench --out folder")
     ap.add_argument("--policies", default=None, help="comma-separated (default: all)")
+    ap.add_argument("--suite", default=None, help="suite name or JSON (default: params.json's)")
     ap.add_argument("--out", type=Path, default=None, help="PNG folder (default DIR/failures)")
     args = ap.parse_args(argv)
     with open(args.bench / "episodes.csv", newline="") as fh:
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.policies:
         rows = [r for r in rows if r["policy"] in args.policies.split(",")]
     meta = json.loads((args.bench / "params.json").read_text())
-    suite = load_suite(meta["suite"])
+    suite = load_suite(args.suite or meta.get("suite_arg", meta["suite"]))
     world = load_world(suite.world)
     truth = world.truth
     prior = world.prior() if suite.map_access == "prior" else None

@@ -227,7 +227,8 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     policies = list(dict.fromkeys(t.policy for t in tasks))
     meta = {
-        "suite": suite.name, "world": suite.world, "map_access": suite.map_access,
+        "suite": suite.name, "suite_arg": str(args.suite), "world": suite.world,
+        "map_access": suite.map_access,
         "policies": {p: policy_parameters(p, kwargs.get(p, {})) for p in policies},
         "seeds": [args.seed0 + k for k in range(args.seeds)], "executor": args.executor,
         "split": args.split, "safety_distance_m": safety,
