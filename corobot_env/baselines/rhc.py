@@ -214,7 +214,7 @@ class RHCPlanner:
         need = np.full(pts.shape[0], margin)
         need[0] = min(margin, first)
         a = np.concatenate([p0[None, :], pts[:-1]])
-        return bool(self._clear(clearance_map, a, pts, need).all())
+        return bool(self._clear(clearance_map, a, pts, need, p0).all())
 
     # ---------------------------------------------------------------- search
     def _search(
@@ -284,12 +284,44 @@ class RHCPlanner:
         """(k,) True where the segment into node ``idx`` clears its margin everywhere."""
         a, b = self.tree.segment_starts(nodes, p0, idx), nodes[idx]
         need = np.where(self.tree.layer[idx] == 0, first, margin)
-        return self._clear(cmap, a, b, need)
+        return self._clear(cmap, a, b, need, p0)
 
     def _clear(
+        self, cmap: ClearanceMap, a: FloatArray, b: FloatArray, need: FloatArray, p0: FloatArray
+    ) -> npt.NDArray[np.bool_]:
+        """Segments ``a``→``b`` (k, 3) clear ``need`` (k,) m: densified or by the map.
+
+        With ``unknown_is_free=False`` on a map that observes free space, every segment must
+        also run through observed space only (:meth:`_known`).
+        """
+        out = self._clear_of_obstacles(cmap, a, b, need)
+        if out.any() and self._checks_unknown(cmap):
+            out[out] = self._known(cmap, a[out], b[out], p0)
+        return out
+
+    def _checks_unknown(self, cmap: ClearanceMap) -> bool:
+        p = self.params
+        informative = getattr(cmap, "occupancy_informative", True)
+        return p.use_occupancy and not p.unknown_is_free and bool(informative)
+
+    def _known(
+        self, cmap: ClearanceMap, a: FloatArray, b: FloatArray, p0: FloatArray
+    ) -> npt.NDArray[np.bool_]:
+        """(k,) True where no sample of segment ``a``→``b`` lies in never-observed space.
+
+        Samples within the footprint radius of the start P0 are exempt: the robot's own body
+        is there (its cell and the LIDAR's blind cone behind the sensor are never carved).
+        """
+        samples = a[:, None, :] + self._t[None, :, None] * (b - a)[:, None, :]
+        state = np.asarray(cmap.occupancy_state(samples)).reshape(samples.shape[:2])
+        d = np.linalg.norm((samples - p0)[..., : 2 if self.params.planar else 3], axis=-1)
+        unknown = (state == Occupancy.UNKNOWN) & (d > self.params.footprint_radius_m)
+        return np.asarray(~unknown.any(axis=1))
+
+    def _clear_of_obstacles(
         self, cmap: ClearanceMap, a: FloatArray, b: FloatArray, need: FloatArray
     ) -> npt.NDArray[np.bool_]:
-        """Segments ``a``→``b`` (k, 3) clear ``need`` (k,) m: densified or by the map."""
+        """Segments ``a``→``b`` (k, 3) clear ``need`` (k,) m of the map's surface."""
         if self.params.segment_check == "map":
             out = np.ones(a.shape[0], dtype=bool)
             for m in np.unique(need):
@@ -325,7 +357,7 @@ class RHCPlanner:
         a = np.concatenate([p0[None, :], pts[:-1]])
         need = np.full(n, margin)
         need[0] = first
-        return pts if self._clear(cmap, a, pts, need).all() else None
+        return pts if self._clear(cmap, a, pts, need, p0).all() else None
 
     def _look_headings(self, psi: float, p0: FloatArray, goal: FloatArray) -> list[float]:
         """Turn-to-look headings: ±k·fallback_turn up to 180°, the goal's side first."""

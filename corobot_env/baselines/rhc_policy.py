@@ -40,6 +40,7 @@ from corobot_env.baselines.policy import Observation, Overlay, PolicyContext, go
 from corobot_env.baselines.rhc import Plan, PlanStatus, RHCPlanner
 from corobot_env.baselines.rhc_params import RHCParams
 from corobot_env.core.rotations import wrap_angle
+from corobot_env.terrain.online import ScanTerrain
 
 _KEYS = ("scan", "scan_valid", "pose")
 
@@ -60,6 +61,13 @@ class RHCPolicyParams:
     # match, or after ``max_failed`` failed matches in a row, so new ground still gets mapped)
     insert: Literal["always", "due", "accepted"] = "accepted"
     max_failed: int = 2  # failed matches in a row after which "accepted" inserts anyway
+    # online map: "points" (a planar PointClearanceMap of the scan returns, which knows no
+    # free space) or "terrain" (the thesis's implicit terrain, ScanTerrain: each scan carved
+    # along its rays by the terrain's incremental insert)
+    online_map: Literal["points", "terrain"] = "points"
+    terrain_cell_m: float = 0.1  # terrain online map: finest (carving) cell, m
+    terrain_isolevel_m: float = 0.05  # terrain online map: surface offset from the returns, m
+    unknown_blocked: bool = True  # terrain online map: plan only through observed free space
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.replan_timeout_s) and self.replan_timeout_s > 0.0):
@@ -76,6 +84,12 @@ class RHCPolicyParams:
             raise BaselineError(f"insert={self.insert!r}: 'always', 'due' or 'accepted'")
         if not (isinstance(self.max_failed, int) and self.max_failed >= 1):
             raise BaselineError(f"max_failed={self.max_failed} must be an integer ≥ 1")
+        if self.online_map not in ("points", "terrain"):
+            raise BaselineError(f"online_map={self.online_map!r} must be 'points' or 'terrain'")
+        for name in ("terrain_cell_m", "terrain_isolevel_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise BaselineError(f"{name}={value} must be finite and > 0 m")
 
 
 @dataclass
@@ -133,6 +147,8 @@ class RHCPolicy:
     def _start_episode(self, ctx: PolicyContext) -> None:
         self.context = ctx
         params = dataclasses.replace(self._base_params, footprint_radius_m=ctx.footprint_radius_m)
+        if self._terrain_online(ctx) and self.settings.unknown_blocked:
+            params = dataclasses.replace(params, unknown_is_free=False)
         if self.planner.params != params:
             self.planner = RHCPlanner(params)
         self.planner.reset()
@@ -199,7 +215,17 @@ class RHCPolicy:
             return ctx.prior_map
         if self._factory is not None:
             return self._factory()
+        if self._terrain_online(ctx):
+            s = self.settings
+            return ScanTerrain(
+                min_cell_m=s.terrain_cell_m, isolevel=s.terrain_isolevel_m, z_ref=ctx.z_ned_m
+            )
         return PointClearanceMap(planar=True, voxel_m=self.settings.voxel_m)
+
+    def _terrain_online(self, ctx: PolicyContext) -> bool:
+        """True when this episode maps online into the default terrain map."""
+        online = ctx.map_access == "online" and self._factory is None
+        return online and self.settings.online_map == "terrain"
 
     def _localized(self, observation: Observation) -> tuple[npt.NDArray[np.float64], float]:
         """The planner's position (N, E, D m) and yaw (rad): fused, or scan-corrected."""
@@ -242,6 +268,20 @@ class RHCPolicy:
     def _insert_scan(self, observation: Observation, pos: npt.NDArray, psi: float) -> None:
         t0 = time.perf_counter()
         ctx = self.context
+        if isinstance(self.map, ScanTerrain):
+            mx, my, myaw = ctx.lidar_mount
+            c, s = math.cos(psi), math.sin(psi)
+            sensor = (pos[0] + mx * c - my * s, pos[1] + mx * s + my * c, psi + myaw)
+            self.map.insert_scan(
+                observation["scan"],
+                observation["scan_valid"],
+                ctx.beam_angles_rad,
+                sensor,
+                range_min_m=ctx.range_min_m,
+                range_max_m=ctx.range_max_m,
+            )
+            self.stats.insert_ms.append(1e3 * (time.perf_counter() - t0))
+            return
         pts = scan_points_ned(
             observation["scan"],
             observation["scan_valid"],

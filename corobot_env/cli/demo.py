@@ -57,6 +57,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--localize", choices=("scan", "none"), default="scan",
         help="the policy corrects the EKF pose by scan-to-map matching (default), or not",
     )  # fmt: skip
+    add(
+        "--online-map", choices=("points", "terrain"), default="points",
+        help="online map: scan points (default) or the implicit terrain carved scan by scan",
+    )  # fmt: skip
     add("--suite", default="thesis", help="shipped suite name or suite JSON path (thesis)")
     add(
         "--scenario", default=None, metavar="ID",
@@ -94,6 +98,7 @@ def _config(args: argparse.Namespace) -> object:
         map_access=args.map_access,
         prior_map=args.prior_map,
         localize=args.localize,
+        online_map=args.online_map,
         seed=args.seed,
         max_steps=args.max_steps,
         safety_margin_m=args.safety_margin,

@@ -32,6 +32,7 @@ THESIS_TREE = {"n_p": 4, "n_c": 2, "step_m": 1.0, "cone_deg": 90.0, "resolution_
 MAP_ACCESS = ("prior", "online")
 PRIOR_MAPS = ("points", "terrain")
 LOCALIZE = ("scan", "none")
+ONLINE_MAPS = ("points", "terrain")
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,9 @@ class DemoConfig:
             (the prior map, or the online map so far; ``RHCPolicyParams``' default,
             :mod:`~corobot_env.baselines.localize`, an addition to the thesis); ``"none"``:
             the thesis loop on the env's fused pose.
+        online_map: the online map (``RHCPolicyParams.online_map``): ``"points"`` (scan
+            returns, unknown space counts as free) or ``"terrain"`` (the implicit terrain
+            carved scan by scan; the planner keeps to observed free space).
         seed: env and policy seed.
         max_steps: episode limit, control periods (0.1 s each).
         safety_margin_m: the planner's d_s (beyond the footprint radius), m.
@@ -72,6 +76,7 @@ class DemoConfig:
     map_access: str | None = None
     prior_map: str = "points"
     localize: str = "scan"
+    online_map: str = "points"
     seed: int = 0
     max_steps: int = 3000
     safety_margin_m: float = SAFETY_DISTANCE_M
@@ -97,7 +102,10 @@ class DemoConfig:
 
     def policy_settings(self) -> RHCPolicyParams:
         """The closed-loop settings: ``RHCPolicyParams``' defaults with this run's localizer."""
-        return RHCPolicyParams(localize=self.localize)  # type: ignore[arg-type]
+        return RHCPolicyParams(
+            localize=self.localize,  # type: ignore[arg-type]
+            online_map=self.online_map,  # type: ignore[arg-type]
+        )
 
     def replace(self, **changes: Any) -> DemoConfig:
         """A copy with some fields changed."""
@@ -111,6 +119,8 @@ def _check_choices(c: DemoConfig) -> str:
         return f"prior_map={c.prior_map!r} must be one of {PRIOR_MAPS}"
     if c.localize not in LOCALIZE:
         return f"localize={c.localize!r} must be one of {LOCALIZE}"
+    if c.online_map not in ONLINE_MAPS:
+        return f"online_map={c.online_map!r} must be one of {ONLINE_MAPS}"
     if not isinstance(c.seed, int) or isinstance(c.seed, bool) or c.seed < 0:
         return f"seed={c.seed!r} must be an integer ≥ 0"
     if not isinstance(c.max_steps, int) or not 1 <= c.max_steps <= 1_000_000:

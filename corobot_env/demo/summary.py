@@ -57,6 +57,7 @@ def summarize(
         "estimator_error_m_median": _rounded(_stat(list(err), 50.0)),
         "estimator_error_m_max": _rounded(float(err.max()) if err.size else math.nan),
         "localize": config.localize,
+        "online_map": config.online_map if result.map_access == "online" else None,
         "planner_pose_error_m_median": _rounded(_stat(list(used), 50.0)),
         "planner_pose_error_m_max": _rounded(float(used.max()) if used.size else math.nan),
         "plan_statuses": dict(sorted(stats.statuses.items())),
