@@ -66,7 +66,12 @@ class RHCPolicyParams:
     # along its rays by the terrain's incremental insert)
     online_map: Literal["points", "terrain"] = "points"
     terrain_cell_m: float = 0.1  # terrain online map: finest (carving) cell, m
-    terrain_isolevel_m: float = 0.05  # terrain online map: surface offset from the returns, m
+    # terrain online map: surface offset from the returns, m. The planner keeps d_s + footprint
+    # from the surface, i.e. + isolevel from the returns (as with the prior terrain); the
+    # thesis goal's pocket leaves < 0.053 m for it (docs/demo.md), 0.05 stopped 2 of 6 seeds
+    # 0.37 m short of B. The terrain needs > 0; its field error does not matter (the planner's
+    # checks and the matcher's distances are exact).
+    terrain_isolevel_m: float = 0.01
     unknown_blocked: bool = True  # terrain online map: plan only through observed free space
 
     def __post_init__(self) -> None:

@@ -58,6 +58,7 @@ def summarize(
         "estimator_error_m_max": _rounded(float(err.max()) if err.size else math.nan),
         "localize": config.localize,
         "online_map": config.online_map if result.map_access == "online" else None,
+        "online_map_bytes": _map_bytes(policy) if result.map_access == "online" else None,
         "planner_pose_error_m_median": _rounded(_stat(list(used), 50.0)),
         "planner_pose_error_m_max": _rounded(float(used.max()) if used.size else math.nan),
         "plan_statuses": dict(sorted(stats.statuses.items())),
@@ -81,6 +82,15 @@ def _rounded(value: float) -> float:
     return round(value, 4) if math.isfinite(value) else value
 
 
+def _map_bytes(policy: Any) -> int | None:
+    """Bytes of the online map: the terrain's grids and points; a point map's points."""
+    cmap = policy.map
+    if hasattr(cmap, "nbytes"):
+        return int(cmap.nbytes)
+    points = getattr(cmap, "points", None)
+    return None if points is None else int(np.asarray(points).nbytes)
+
+
 def _planner(params: Any) -> dict[str, Any]:
     return {
         "n_p": params.n_p,
@@ -93,6 +103,7 @@ def _planner(params: Any) -> dict[str, Any]:
         "footprint_radius_m": round(params.footprint_radius_m, 4),
         "margin_m": round(params.margin_m(), 4),
         "goal_tolerance_m": params.goal_tolerance_m,
+        "unknown_is_free": bool(params.unknown_is_free),
     }
 
 

@@ -31,6 +31,7 @@ import numpy.typing as npt
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.types import Trajectory
 from corobot_env.terrain.errors import TerrainError
+from corobot_env.terrain.index import PointIndex
 from corobot_env.terrain.terrain import ImplicitTerrain
 
 F64 = npt.NDArray[np.float64]
@@ -41,25 +42,31 @@ class ScanTerrain:
 
     Args:
         min_cell_m: finest cell (carving and field), m.
-        isolevel: distance of the surface from the returns, m (> 0).
+        isolevel: distance of the surface from the returns, m (> 0; small: a planner adds
+            its own margin to it, and the exact queries do not need it to cover field error).
         far_m: the distance field is exact up to this distance, m (0.8: above the planner's
-            threshold d_s + footprint + isolevel + h/2 ≈ 0.53 m, so its point checks are
+            threshold d_s + footprint + isolevel + h/2 ≈ 0.45 m, so its point checks are
             decided by the field; 1.5 m, the terrain's default, costs 3× the insert time).
         no_return_free_m: a no-return beam carves free space up to this range, m.
         z_ref: NED z of the scanning plane, m (the LIDAR height the band is extruded about).
         backend: ``auto``, ``numba`` or ``numpy`` for the terrain's kernels.
+        match_voxel_m: ``raw_distance_within`` keeps the first return of each cell of this
+            size, m (0: every return, as the terrain).
     """
 
     def __init__(
         self,
         *,
         min_cell_m: float = 0.1,
-        isolevel: float = 0.05,
+        isolevel: float = 0.01,
         far_m: float = 0.8,
         no_return_free_m: float = 10.0,
         z_ref: float = 0.0,
         backend: str = "auto",
+        match_voxel_m: float = 0.05,
     ) -> None:
+        if not (np.isfinite(match_voxel_m) and match_voxel_m >= 0.0):
+            raise TerrainError(f"match_voxel_m={match_voxel_m} m: use a finite value ≥ 0")
         self.terrain = ImplicitTerrain.empty(
             planar=True,
             z_ref=z_ref,
@@ -71,6 +78,9 @@ class ScanTerrain:
         )
         self.z_ref = float(z_ref)
         self.scans = 0
+        self.match_voxel_m = float(match_voxel_m)
+        self._match = PointIndex(2)
+        self._keys = np.empty(0, dtype=np.int64)
 
     # ---------------------------------------------------------------- data
     def insert_scan(
@@ -118,7 +128,21 @@ class ScanTerrain:
                 pts, alpha, ~returned | (returned & (d >= range_max_m)), (n, e, self.z_ref), yaw
             )
         )
+        self._add_match_points(pts[:, :2])
+        # Merge the new returns into the terrain's KD-trees now (an empty query flushes them),
+        # so the merge is timed as map insertion, not inside the planner's next query.
+        self.terrain.index2.nearest(np.empty((0, 2)), 0.0)
         self.scans += 1
+
+    def _add_match_points(self, ne: F64) -> None:
+        """Keep the returns whose ``match_voxel_m`` cell holds none yet (int64 keys)."""
+        if self.match_voxel_m > 0.0 and len(ne):
+            cells = np.floor(ne / self.match_voxel_m).astype(np.int64) + (1 << 30)
+            key, first = np.unique(cells[:, 0] << 31 | cells[:, 1], return_index=True)
+            new = ~np.isin(key, self._keys, assume_unique=True)
+            self._keys = np.union1d(self._keys, key[new])
+            ne = ne[first[new]]
+        self._match.add(ne)
 
     def insert(self, cloud_or_points: PointCloud | npt.ArrayLike) -> None:
         """Forwarded to :meth:`ImplicitTerrain.insert` (bare points carve nothing)."""
@@ -140,13 +164,16 @@ class ScanTerrain:
 
     # ---------------------------------------------------------------- queries
     def raw_distance_within(self, points: npt.ArrayLike, upper_m: float) -> F64:
-        """(..., 3) NED points → (...,) exact N-E metres to the nearest return, inf beyond."""
+        """(..., 3) NED points → (...,) exact N-E metres to the nearest kept return, inf beyond.
+
+        The returns of :meth:`insert_scan`, thinned to the first per ``match_voxel_m`` cell.
+        """
         q = np.asarray(points, dtype=np.float64)
         if q.shape[-1:] != (3,):
             raise TerrainError(f"query points must be (..., 3) NED, got shape {q.shape}")
-        if len(self) == 0:
+        if len(self._match) == 0:
             return np.full(q.shape[:-1], np.inf)
-        d = self.terrain.index2.nearest(q.reshape(-1, 3)[:, :2], float(upper_m))
+        d = self._match.nearest(q.reshape(-1, 3)[:, :2], float(upper_m))
         return d.reshape(q.shape[:-1])
 
     def distance(self, points: npt.ArrayLike) -> F64:

@@ -94,3 +94,21 @@ def test_the_thesis_loop_reaches_b_mapping_online(seed: int, campus: Any, return
     s = result.summary
     assert s["map_access"] == "online" and s["map_insert_ms_median"] > 0.0
     assert s["localizer_matches"][0] >= 0.9 * s["localizer_matches"][1] > 0
+
+
+# The thesis's own map online: the implicit terrain carved scan by scan, the planner kept to
+# observed free space. Seeds 6 and 7 were chosen before any terrain run of them was looked at
+# (held out from the table of seeds 0–5 in docs/demo.md); ~10–20 s each here.
+@pytest.mark.parametrize("seed", [6, 7])
+def test_the_thesis_loop_reaches_b_mapping_online_into_the_terrain(
+    seed: int, campus: Any, returns: cKDTree
+) -> None:
+    cfg = DemoConfig(
+        map_access="online", online_map="terrain", seed=seed, progress=False, animation=False
+    )
+    result = run_demo(cfg)
+    _assert_reached_clear(result, campus, returns, pose_error_m=0.35)
+    s = result.summary
+    assert s["online_map"] == "terrain" and s["map_insert_ms_median"] > 0.0
+    assert s["planner"]["unknown_is_free"] is False
+    assert s["localizer_matches"][0] >= 0.9 * s["localizer_matches"][1] > 0

@@ -72,3 +72,20 @@ def test_bad_scans_are_refused_with_the_reason() -> None:
         m.insert_scan(np.ones(10), np.ones(10), BEAMS[:10], (np.nan, 0.0, 0.0))
     with pytest.raises(TerrainError, match=r"\(\.\.\., 3\)"):
         m.raw_distance_within(np.zeros((4, 2)), 1.0)
+
+
+def test_the_matcher_sees_the_first_return_per_voxel_the_terrain_every_return() -> None:
+    m = ScanTerrain(match_voxel_m=0.05)
+    ranges, valid = _ring_scan(4.0)
+    m.insert_scan(ranges, valid, BEAMS, (0.0, 0.0, 0.0), range_max_m=30.0)
+    # The same wall seen again 3 cm further on (a drifted pose): the terrain keeps both, the
+    # matcher's copy only the first return of each 5 cm cell (almost all already held).
+    m.insert_scan(ranges, valid, BEAMS, (0.03, 0.0, 0.0), range_max_m=30.0)
+    assert len(m) == 2 * BEAMS.size and len(m._match) < 1.5 * BEAMS.size
+    q = np.array([[4.0, 0.0, 0.0]])  # on the first ring, straight ahead
+    assert m.raw_distance_within(q, 1.0)[0] < 0.03
+    every = ScanTerrain(match_voxel_m=0.0)
+    every.insert_scan(ranges, valid, BEAMS, (0.0, 0.0, 0.0), range_max_m=30.0)
+    assert len(every._match) == BEAMS.size
+    with pytest.raises(TerrainError, match="match_voxel_m"):
+        ScanTerrain(match_voxel_m=-1.0)
