@@ -117,10 +117,11 @@ def report_lines(summary: dict[str, Any]) -> list[str]:
     outcome = "reached B" if s["success"] else _failure(s)
     p = s["planner"]
     return [
-        f"corobot demo: {s['suite'] or s['world']} / {s['scenario']}, {s['map_access']} map, "
-        f"seed {s['seed']}",
+        f"corobot demo: {s['suite'] or s['world']} / {s['scenario']}, {s['map_access']} map"
+        f"{' (' + s['online_map'] + ')' if s.get('online_map') else ''}, seed {s['seed']}",
         f"  planner  Np={p['n_p']} Nc={p['n_c']} d={p['step_m']:g} m φh={p['cone_deg']:g}° "
-        f"Δφh={p['resolution_deg']:g}° ({p['paths']} paths), margin {p['margin_m']:.3f} m",
+        f"Δφh={p['resolution_deg']:g}° ({p['paths']} paths), margin {p['margin_m']:.3f} m"
+        f"{'' if p.get('unknown_is_free', True) else ', unknown space blocked'}",
         f"  outcome  {outcome} in {s['time_s']:.1f} s (thesis: ~{s['thesis_time_s']:.0f} s), "
         f"path {s['path_length_m']:.1f} m (shortest {s['shortest_m']:.1f} m), "
         f"collisions {s['collisions']}",

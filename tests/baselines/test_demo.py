@@ -67,6 +67,7 @@ def test_any_suite_entry_resolves_and_unknown_ones_say_what_exists() -> None:
     [
         ({"map_access": "offline"}, "map_access='offline'"),
         ({"prior_map": "truth"}, "prior_map='truth'"),
+        ({"online_map": "octomap"}, "online_map='octomap'"),
         ({"seed": -1}, "seed=-1"),
         ({"max_steps": 0}, "max_steps=0"),
         ({"safety_margin_m": math.nan}, "safety_margin_m=nan"),
@@ -226,6 +227,22 @@ def test_localization_is_on_by_default_and_validated() -> None:
     assert DemoConfig().localize == "scan" and DemoConfig(localize="none").localize == "none"
     with pytest.raises(DemoError, match="localize='gps'"):
         DemoConfig(localize="gps")
+
+
+def test_the_online_map_option_reaches_the_policy() -> None:
+    import argparse
+
+    from corobot_env.baselines.rhc_policy import RHCPolicyParams
+    from corobot_env.cli.demo import _config, add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    config = _config(parser.parse_args(["--map", "online", "--online-map", "terrain"]))
+    assert isinstance(config, DemoConfig) and config.online_map == "terrain"
+    assert config.policy_settings().online_map == "terrain"
+    assert DemoConfig().policy_settings().online_map == RHCPolicyParams().online_map == "points"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--online-map", "octomap"])
 
 
 def test_the_small_run_planned_on_a_localized_pose(small_run: tuple[int, Path]) -> None:
