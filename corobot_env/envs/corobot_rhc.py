@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.envs import EnvError
 from corobot_env.envs.contacts import check_contact
 from corobot_env.envs.kinematics import (
@@ -64,7 +65,8 @@ class EnvConfig:
         control_period_s: time per ``step``, s (0.005–1).
         goal_tolerance_m: the goal is reached within this distance of the robot's centre, m.
         goal_distance_m: (min, max) straight start–goal distance of random draws, m.
-        safety_margin_m: added to the footprint radius when drawing random starts/goals, m.
+        safety_margin_m: added to the footprint radius when drawing random starts/goals, m
+            (default: the shared d_s, ``corobot_env.core.margins.SAFETY_DISTANCE_M``).
         drive, lidar, encoders, ins, gps, reward: model parameters (a dataclass or a dict of
             its fields); ``gps={"enabled": False}`` for an indoor world.
         render_view_m: side of the rendered window around the robot, m (None: whole world).
@@ -78,7 +80,7 @@ class EnvConfig:
     control_period_s: float = 0.1
     goal_tolerance_m: float = 0.3
     goal_distance_m: tuple[float, float] = (3.0, 15.0)
-    safety_margin_m: float = 0.15
+    safety_margin_m: float = SAFETY_DISTANCE_M  # the shared d_s (core.margins), m
     drive: DiffDriveParams = field(default_factory=DiffDriveParams)
     lidar: LidarParams = field(default_factory=LidarParams)
     encoders: EncoderParams = field(default_factory=EncoderParams)
