@@ -28,8 +28,7 @@ import numpy.typing as npt
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import ClearanceMap, Occupancy, planar_view
 from corobot_env.baselines.rhc_params import RHCParams
-from corobot_env.baselines.rhc_tree import CandidateTree, build_tree, path_costs
-from corobot_env.core.rotations import wrap_angle
+from corobot_env.baselines.rhc_tree import CandidateTree, build_tree, look_headings, path_costs
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -177,7 +176,7 @@ class RHCPlanner:
         if found.points is not None:
             status = PlanStatus.ESCAPE if escaping else PlanStatus.OK
             return self._finish(status, p0, heading_rad, found, p.n_c, info)
-        for psi in self._look_headings(heading_rad, p0, goal3):  # nearest turn first
+        for psi in look_headings(heading_rad, p0, goal3, p.fallback_turn_deg):  # nearest first
             found = self._search(clearance_map, p0, psi, goal3, margin, first)
             verified += found.verified
             if found.points is not None:
@@ -358,19 +357,6 @@ class RHCPlanner:
         need = np.full(n, margin)
         need[0] = first
         return pts if self._clear(cmap, a, pts, need, p0).all() else None
-
-    def _look_headings(self, psi: float, p0: FloatArray, goal: FloatArray) -> list[float]:
-        """Turn-to-look headings: ±k·fallback_turn up to 180°, the goal's side first."""
-        step = np.radians(self.params.fallback_turn_deg)
-        bearing = float(np.arctan2(goal[1] - p0[1], goal[0] - p0[0]))
-        side = 1.0 if float(wrap_angle(bearing - psi)) >= 0.0 else -1.0
-        out: list[float] = []
-        for k in range(1, int(np.floor(np.pi / step + 1e-9)) + 1):
-            for s in (side, -side):
-                if k * step >= np.pi - 1e-9 and s != side:
-                    continue  # +180° and −180° are the same heading
-                out.append(float(wrap_angle(psi + s * k * step)))
-        return out
 
     # ---------------------------------------------------------------- results
     def _fail(self, p0: FloatArray, psi: float, verified: int, info: dict[str, Any]) -> Plan:

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from corobot_env.baselines.rhc_params import RHCParams
+from corobot_env.core.rotations import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -146,3 +147,23 @@ def path_costs(
         short = np.maximum(0.0, params.clearance_soft_m - clearance[tree.paths[which]])
         cost = cost + params.w_clearance * (short**2).sum(axis=1)
     return np.asarray(cost)
+
+
+def look_headings(
+    psi: float, p0: npt.ArrayLike, goal: npt.ArrayLike, turn_deg: float
+) -> list[float]:
+    """Turn-to-look headings (rad): ψ ± k·``turn_deg`` up to 180°, the goal's side first.
+
+    ``p0`` and ``goal`` are NED points (m); the side is that of the goal's bearing from ψ.
+    """
+    step = np.radians(turn_deg)
+    p, g = np.asarray(p0, dtype=np.float64), np.asarray(goal, dtype=np.float64)
+    bearing = float(np.arctan2(g[1] - p[1], g[0] - p[0]))
+    side = 1.0 if float(wrap_angle(bearing - psi)) >= 0.0 else -1.0
+    out: list[float] = []
+    for k in range(1, int(np.floor(np.pi / step + 1e-9)) + 1):
+        for s in (side, -side):
+            if k * step >= np.pi - 1e-9 and s != side:
+                continue  # +180° and −180° are the same heading
+            out.append(float(wrap_angle(psi + s * k * step)))
+    return out
