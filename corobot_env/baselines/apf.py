@@ -8,7 +8,8 @@ The robot descends ``U = U_att + U_rep`` in the N-E plane:
   ``ρ = distance − footprint radius``):
   ``F_rep = k_rep · (1/ρ − 1/ρ₀) / ρ² · ∇d`` for ρ < ρ₀, with ∇d the unit gradient of the
   obstacle distance (central differences of the
-  :class:`~corobot_env.baselines.dwa.ObstacleField`, the same obstacles as every baseline);
+  :class:`~corobot_env.baselines.dwa.ObstacleField`, the same obstacles as every baseline;
+  with a prior map's never-observed cells among them when ``unknown_is_obstacle``);
 - a vortex term (Masoud & Masoud's rotational field): where the repulsion opposes the goal
   direction, the repulsive force turned by 90° is added, towards the side of the goal, so the
   robot slides along walls instead of stopping in front of them; after ``stall_s`` with no
@@ -62,12 +63,15 @@ class ApfParams:
     goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
+    unknown_is_obstacle: bool = True  # prior map: never-observed cells repel as obstacles
+    unknown_margin_m: float = 8.0  # the unknown grid covers start and goal plus this border, m
 
     def __post_init__(self) -> None:
-        positive = (
+        positive: tuple[str, ...] = (
             *("d_star_m", "rho0_m", "gradient_step_m", "k_heading", "rotate_deg"),
             *("slow_m", "stall_s", "goal_tolerance_m"),
         )
+        positive += ("unknown_margin_m",)
         _check("ApfParams", self, positive, ("k_att", "k_rep", "voxel_m"))
 
 

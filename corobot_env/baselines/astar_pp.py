@@ -2,7 +2,9 @@
 
 Global layer: a clearance grid (``resolution_m``) over the box around start and goal, from the
 same :class:`~corobot_env.baselines.dwa.ObstacleField` as every local baseline (the prior map
-when the suite gives one, the policy's own scans otherwise; never-seen space is free). Cells
+when the suite gives one, the policy's own scans otherwise). Never-observed space of a prior
+map that knows it (``occupancy_state`` UNKNOWN) is an obstacle with ``unknown_is_obstacle``
+(default; the unknown grid spans the same box as the A* grid); online it is free. Cells
 nearer than the footprint radius are lethal; within ``safety_margin_m + soft_clearance_m`` of
 that the cost rises quadratically (a costmap inflation). 8-connected A* with the octile
 heuristic finds the cheapest path; a line-of-sight shortcut pass (as Theta* would) removes
@@ -73,6 +75,7 @@ class AStarPPParams:
     goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
+    unknown_is_obstacle: bool = True  # prior map: never-observed cells are lethal
 
     def __post_init__(self) -> None:
         positive = (

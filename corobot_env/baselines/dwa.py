@@ -14,7 +14,9 @@ gets closer). The admissible rollout of least cost
 
 is driven for one period. Obstacles (:class:`ObstacleField`): the prior map when the context
 has one, plus the current scan; with ``map_access="online"`` every scan is kept in a map of
-the policy's own. No admissible rollout: turn on the spot towards the goal.
+the policy's own. With a prior map that knows what was never observed (``occupancy_state``
+UNKNOWN) and ``unknown_is_obstacle`` (default), unknown cells are obstacles too
+(:class:`UnknownGrid`). No admissible rollout: turn on the spot towards the goal.
 
 >>> from corobot_env.baselines.policy import PolicyContext
 >>> policy = DWAPolicy()
@@ -36,10 +38,11 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from corobot_env.baselines.errors import BaselineError
-from corobot_env.baselines.maps import PointClearanceMap, scan_points_ned
+from corobot_env.baselines.maps import Occupancy, PointClearanceMap, scan_points_ned
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext, goal_ned
 from corobot_env.core.rotations import wrap_angle
 from corobot_env.envs.kinematics import (
@@ -90,9 +93,12 @@ class DWAParams:
     goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
+    unknown_is_obstacle: bool = True  # prior map: never-observed cells count as obstacles
+    unknown_margin_m: float = 8.0  # the unknown grid covers start and goal plus this border, m
 
     def __post_init__(self) -> None:
-        positive = ("horizon_s", "rollout_dt_s", "window_periods", "clearance_cap_m")
+        positive: tuple[str, ...] = ("horizon_s", "rollout_dt_s", "window_periods")
+        positive += ("clearance_cap_m", "unknown_margin_m")
         nonneg = ("safety_margin_m", "w_heading", "w_progress", "w_clearance", "w_speed")
         _check("DWAParams", self, positive + ("goal_tolerance_m",), nonneg + ("voxel_m",))
         for name in ("n_v", "n_omega"):
@@ -131,6 +137,58 @@ def sensor_pose(pose: npt.ArrayLike, context: PolicyContext) -> FloatArray:
     return np.array([n + c * mx - s * my, e + s * mx + c * my, psi + myaw])
 
 
+class UnknownGrid:
+    """Distance (m) from N-E cell centres to the prior map's never-observed (UNKNOWN) cells.
+
+    Built once per episode over the box around start and goal (``margin_m`` border) at
+    ``resolution_m``: one vectorised ``occupancy_state`` query of every cell centre, then an
+    exact Euclidean distance transform, less half a cell diagonal (a lower bound on the
+    distance to the unknown cell's area). Outside the box everything counts as unknown (0 m).
+    """
+
+    def __init__(
+        self, prior: Any, lo_ne: FloatArray, hi_ne: FloatArray, resolution_m: float, z: float
+    ) -> None:
+        res = resolution_m
+        self.origin = np.floor(np.asarray(lo_ne, dtype=np.float64) / res) * res
+        self.resolution_m = res
+        shape = tuple(int(x) for x in np.ceil((np.asarray(hi_ne) - self.origin) / res))
+        centres = self.origin + (np.moveaxis(np.indices(shape), 0, -1) + 0.5) * res
+        unknown = prior_state(prior, centres, z) == Occupancy.UNKNOWN
+        self.unknown_fraction = float(unknown.mean()) if unknown.size else 0.0
+        if unknown.any():
+            edt = distance_transform_edt(~unknown, sampling=res) - 0.5 * res * math.sqrt(2.0)
+            self.distance = np.maximum(edt, 0.0)
+        else:
+            self.distance = np.full(shape, np.inf)
+
+    def lookup(self, points_ne: npt.ArrayLike) -> FloatArray:
+        """(..., 2) N-E m → (...,) distance to the nearest unknown cell (0 outside the box), m."""
+        q = np.asarray(points_ne, dtype=np.float64)
+        ij = np.floor((q - self.origin) / self.resolution_m).astype(np.int64)
+        h, w = self.distance.shape
+        inside = (ij[..., 0] >= 0) & (ij[..., 0] < h) & (ij[..., 1] >= 0) & (ij[..., 1] < w)
+        vals = self.distance[np.clip(ij[..., 0], 0, h - 1), np.clip(ij[..., 1], 0, w - 1)]
+        return np.where(inside, vals, 0.0)
+
+
+def prior_state(prior: Any, points_ne: FloatArray, z: float) -> npt.NDArray[np.int8]:
+    """(..., 2) N-E m → (...,) :class:`Occupancy` of the prior map (its 2-D query if it has one)."""
+    fast = getattr(prior, "occupancy_state_2d", None)
+    if callable(fast):
+        return np.asarray(fast(points_ne), dtype=np.int8)
+    ned = np.concatenate([points_ne, np.full(points_ne.shape[:-1] + (1,), z)], axis=-1)
+    return np.asarray(prior.occupancy_state(ned), dtype=np.int8)
+
+
+def knows_unknown(prior: Any) -> bool:
+    """True when a prior map tells never-observed space apart (an informative occupancy)."""
+    has = callable(getattr(prior, "occupancy_state_2d", None)) or callable(
+        getattr(prior, "occupancy_state", None)
+    )
+    return has and bool(getattr(prior, "occupancy_informative", True))
+
+
 class ObstacleField:
     """Distance to the nearest known obstacle in the N-E plane, from what a policy may know.
 
@@ -138,15 +196,40 @@ class ObstacleField:
         context: gives the prior map (when ``map_access == "prior"``), beams and range limits.
         remember: keep every scan (online mapping) instead of only the latest one.
         voxel_m: voxel size of the kept scan points, m.
+        unknown_is_obstacle: with a prior map that knows what was never observed
+            (:func:`knows_unknown`), those cells are obstacles too (see :meth:`prepare`).
+        unknown_margin_m: border of the unknown grid around start and goal, m.
     """
 
-    def __init__(self, context: PolicyContext, *, remember: bool, voxel_m: float = 0.05):
+    def __init__(
+        self,
+        context: PolicyContext,
+        *,
+        remember: bool,
+        voxel_m: float = 0.05,
+        unknown_is_obstacle: bool = False,
+        unknown_margin_m: float = 8.0,
+    ):
         self.context = context
         self.prior = context.prior_map if context.map_access == "prior" else None
         self.remember = remember
         self.voxel_m = voxel_m
         self.sensed = PointClearanceMap(planar=True, voxel_m=voxel_m)
         self._scan_tree: cKDTree | None = None  # the latest scan's N-E points (not remembering)
+        self.use_unknown = bool(
+            unknown_is_obstacle and self.prior is not None and knows_unknown(self.prior)
+        )
+        self.unknown_margin_m = unknown_margin_m
+        self.unknown: UnknownGrid | None = None
+
+    def prepare(self, pose_ne: npt.ArrayLike, goal_ne: npt.ArrayLike, res: float = 0.1) -> None:
+        """Build the unknown grid (once) over start and goal ± the margin, N-E m, cell ``res`` m."""
+        if not self.use_unknown or self.unknown is not None:
+            return
+        a, b = np.asarray(pose_ne, np.float64)[:2], np.asarray(goal_ne, np.float64)[:2]
+        lo = np.minimum(a, b) - self.unknown_margin_m
+        hi = np.maximum(a, b) + self.unknown_margin_m
+        self.unknown = UnknownGrid(self.prior, lo, hi, res, self.context.z_ned_m)
 
     def update(self, observation: Observation, pose: npt.ArrayLike | None = None) -> None:
         """Add the observation's scan (NED points from the LIDAR pose).
@@ -178,11 +261,18 @@ class ObstacleField:
         return np.concatenate([ne, np.full(ne.shape[:-1] + (1,), self.context.z_ned_m)], axis=-1)
 
     def distance_prior(self, points_ne: npt.ArrayLike) -> FloatArray:
-        """(..., 2) N-E points, m → (...,) distance to the prior map's surface (inf: none), m."""
+        """(..., 2) N-E points, m → (...,) distance to the prior map's surface (inf: none), m.
+
+        With the unknown grid built (:meth:`prepare`), the distance to never-observed space
+        when that is nearer.
+        """
         pts = self._ned(points_ne)
         if self.prior is None:
             return np.full(pts.shape[:-1], np.inf)
-        return np.asarray(self.prior.distance(pts), dtype=np.float64).reshape(pts.shape[:-1])
+        d = np.asarray(self.prior.distance(pts), dtype=np.float64).reshape(pts.shape[:-1])
+        if self.unknown is not None:
+            d = np.minimum(d, self.unknown.lookup(points_ne))
+        return d
 
     def distance(self, points_ne: npt.ArrayLike, upper_m: float = math.inf) -> FloatArray:
         """(..., 2) N-E points, m → (...,) distance to the nearest obstacle, m (inf if none).
@@ -253,7 +343,15 @@ class ObstacleFieldPolicy:
         self.context = context if context is not None else PolicyContext()
         self.vehicle = vehicle_params(self.context)
         online = self.context.map_access == "online"
-        self.obstacles = ObstacleField(self.context, remember=online, voxel_m=self.params.voxel_m)
+        self.obstacles = ObstacleField(
+            self.context,
+            remember=online,
+            voxel_m=self.params.voxel_m,
+            unknown_is_obstacle=getattr(self.params, "unknown_is_obstacle", False),
+            unknown_margin_m=getattr(
+                self.params, "unknown_margin_m", getattr(self.params, "grid_margin_m", 8.0)
+            ),
+        )
         self.localizer: Any = None
         if getattr(self.params, "localize", "none") == "scan":
             from corobot_env.baselines.localize import Localizer  # RHC's, same defaults
@@ -278,6 +376,7 @@ class ObstacleFieldPolicy:
         if float(np.hypot(*(goal - pose[:2]))) <= self.params.goal_tolerance_m:
             self.status = "at_goal"
             return None
+        self.obstacles.prepare(pose[:2], goal)
         self.obstacles.update(observation, pose)
         return pose, goal
 
