@@ -14,7 +14,7 @@ from test_rhc_planner import check_plan_against_points
 
 from corobot_env.baselines.maps import PointClearanceMap
 from corobot_env.baselines.policy import PolicyContext
-from corobot_env.baselines.rhc_policy import RHCPolicy
+from corobot_env.baselines.rhc_policy import RHCPolicy, RHCPolicyParams
 
 
 def context(points, goal, access):
@@ -92,3 +92,43 @@ def test_walled_in_start_stays_put_and_reports_stuck():
     np.testing.assert_allclose(result.path[-1, :2], [0.0, 0.0], atol=1e-9)  # never moved
     assert set(policy.stats.statuses) <= {"wait", "stuck"} and policy.stats.replans >= 20
     assert policy.last_plan.status.value == "stuck"
+
+
+def _terrain_policy():
+    return RHCPolicy(settings=RHCPolicyParams(online_map="terrain"))
+
+
+@pytest.mark.parametrize("world", ["corridor", "dead_end", "gap"])
+def test_online_terrain_map_reaches_the_goal_through_observed_space_only(world):
+    """Online into the terrain (unknown blocked): the known worlds' outcomes, and every plan
+    made runs through space the map had carved free (beyond the footprint of its start)."""
+    if world == "gap":
+        points = np.vstack([wall((5, -15), (5, 0.2)), wall((5, 1.8), (5, 15))])
+        start, goal = (0, 0, 0), (10, 0)
+    else:
+        points, start, goal = corridor() if world == "corridor" else dead_end()
+    policy = _terrain_policy()
+    seen = []
+    original = policy.planner.plan
+
+    def plan_and_check(cmap, position, heading, target, **kw):
+        plan = original(cmap, position, heading, target, **kw)
+        if plan.status.moves:  # checked against the map as it was when planning
+            pts = np.concatenate([plan.start[None, :], plan.points])
+            t = np.linspace(0.0, 1.0, 21)
+            samples = pts[:-1, None, :] + t[None, :, None] * np.diff(pts, axis=0)[:, None, :]
+            samples = samples.reshape(-1, 3)
+            away = (
+                np.hypot(*(samples[:, :2] - plan.start[:2]).T) > policy.context.footprint_radius_m
+            )
+            seen.append(bool((cmap.occupancy_state(samples[away]) == 0).all()))
+        return plan
+
+    policy.planner.plan = plan_and_check  # type: ignore[method-assign]
+    result = run_loop(points, start, goal, policy, context(points, goal, "online"), t_max=120)
+    assert policy.planner.params.unknown_is_free is False
+    assert result.reached and not result.collided
+    assert result.min_clearance_m >= policy.context.footprint_radius_m + 0.1
+    assert seen and all(seen)
+    if world == "dead_end":
+        assert policy.stats.statuses["turn"] >= 1
