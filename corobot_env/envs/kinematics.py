@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.core.errors import CorobotError
 from corobot_env.core.rotations import wrap_angle
+from corobot_env.envs import EnvError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -47,10 +47,12 @@ __all__ = [
 ]
 
 
-class ModelError(CorobotError, ValueError):
+class ModelError(EnvError):
     """Impossible parameters or inputs for a vehicle or sensor model in :mod:`corobot_env.envs`.
 
-    The message names the parameter or input and says how to fix it.
+    A kind of :class:`~corobot_env.envs.EnvError` (the package's one error type), so
+    ``except EnvError`` catches the env's and its models' errors alike. The message names the
+    parameter or input and says how to fix it.
     """
 
 
