@@ -139,9 +139,11 @@ class ScanTerrain:
         if self.match_voxel_m > 0.0 and len(ne):
             cells = np.floor(ne / self.match_voxel_m).astype(np.int64) + (1 << 30)
             key, first = np.unique(cells[:, 0] << 31 | cells[:, 1], return_index=True)
-            new = ~np.isin(key, self._keys, assume_unique=True)
-            self._keys = np.union1d(self._keys, key[new])
-            ne = ne[first[new]]
+            pos = np.searchsorted(self._keys, key)  # the held keys stay sorted
+            held = pos < self._keys.size
+            held[held] = self._keys[pos[held]] == key[held]
+            self._keys = np.insert(self._keys, pos[~held], key[~held])
+            ne = ne[first[~held]]
         self._match.add(ne)
 
     def insert(self, cloud_or_points: PointCloud | npt.ArrayLike) -> None:
