@@ -139,8 +139,8 @@ class ScanTerrain:
         if self.match_voxel_m > 0.0 and len(ne):
             cells = np.floor(ne / self.match_voxel_m).astype(np.int64) + (1 << 30)
             key, first = np.unique(cells[:, 0] << 31 | cells[:, 1], return_index=True)
-            pos = np.searchsorted(self._keys, key)  # the held keys stay sorted
-            held = pos < self._keys.size
+            pos = np.asarray(np.searchsorted(self._keys, key), dtype=np.intp)  # keys stay sorted
+            held: npt.NDArray[np.bool_] = pos < self._keys.size
             held[held] = self._keys[pos[held]] == key[held]
             self._keys = np.insert(self._keys, pos[~held], key[~held])
             ne = ne[first[~held]]
