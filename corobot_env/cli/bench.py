@@ -70,11 +70,31 @@ def _factory(spec: str | None) -> Any:
         raise EvaluationError(f"--env-factory {spec!r}: cannot import ({exc})") from exc
 
 
+_WORDS = {"true": True, "false": False, "none": None, "null": None}
+
+
 def _value(text: str) -> Any:
+    """A JSON value (``0.5``, ``true``, ``[1, 2]``), Python's True/False/None, else the text."""
+    if text.strip().lower() in _WORDS:
+        return _WORDS[text.strip().lower()]
     try:
         return json.loads(text)
     except json.JSONDecodeError:
         return text
+
+
+def _check_types(pol: str, params: Any, values: dict[str, Any]) -> None:
+    """Raise when an override would put a non-bool into a bool field, or text into a number."""
+    for key, value in values.items():
+        old = getattr(params, key)
+        bad = (isinstance(old, bool) and not isinstance(value, bool)) or (
+            isinstance(old, (int, float)) and not isinstance(old, bool) and isinstance(value, str)
+        )
+        if bad:
+            raise EvaluationError(
+                f"--policy-arg {pol}:{key}={value!r}: {key} is {type(old).__name__} "
+                f"(now {old!r}), not {type(value).__name__}"
+            )
 
 
 def policy_kwargs(policies: list[str], overrides: list[str]) -> dict[str, dict[str, Any]]:
@@ -105,6 +125,7 @@ def policy_kwargs(policies: list[str], overrides: list[str]) -> dict[str, dict[s
         unknown = sorted(set(values) - names)
         if unknown:
             raise EvaluationError(f"{pol}: unknown parameters {unknown}; known: {sorted(names)}")
+        _check_types(pol, params, values)
         out[pol] = {"params": dataclasses.replace(params, **values)}  # type: ignore[type-var]
     return out
 

@@ -138,3 +138,16 @@ def test_truth_for_the_plots_loads_in_a_thread_meanwhile():
     assert future is not None
     grid = future.result(timeout=60)
     np.testing.assert_array_equal(grid.occupied, bench.world_truth(ts[0]).occupied)
+
+
+def test_policy_arg_reads_python_and_json_booleans_and_refuses_text_for_a_bool():
+    from corobot_env.cli.bench import policy_kwargs
+
+    for text in ("False", "false", "FALSE"):
+        kw = policy_kwargs(["dwa"], [f"dwa:unknown_is_obstacle={text}"])
+        assert kw["dwa"]["params"].unknown_is_obstacle is False
+    assert policy_kwargs(["dwa"], ["dwa:horizon_s=2"])["dwa"]["params"].horizon_s == 2
+    with pytest.raises(EvaluationError, match="unknown_is_obstacle"):
+        policy_kwargs(["dwa"], ["dwa:unknown_is_obstacle=no"])
+    with pytest.raises(EvaluationError, match="horizon_s"):
+        policy_kwargs(["dwa"], ["dwa:horizon_s=long"])
