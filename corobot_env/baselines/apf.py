@@ -65,6 +65,7 @@ class ApfParams:
     localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
     unknown_is_obstacle: bool = True  # prior map: never-observed cells repel as obstacles
     unknown_margin_m: float = 8.0  # the unknown grid covers start and goal plus this border, m
+    unknown_clearance_m: float = 0.1  # unknown cells repel as a surface this far inside them, m
 
     def __post_init__(self) -> None:
         positive: tuple[str, ...] = (
@@ -72,7 +73,8 @@ class ApfParams:
             *("slow_m", "stall_s", "goal_tolerance_m"),
         )
         positive += ("unknown_margin_m",)
-        _check("ApfParams", self, positive, ("k_att", "k_rep", "voxel_m"))
+        nonneg = ("k_att", "k_rep", "voxel_m", "unknown_clearance_m")
+        _check("ApfParams", self, positive, nonneg)
 
 
 class ApfPolicy(ObstacleFieldPolicy):

@@ -76,6 +76,7 @@ class AStarPPParams:
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
     unknown_is_obstacle: bool = True  # prior map: never-observed cells are lethal
+    unknown_clearance_m: float = 0.1  # centre within this of unknown is lethal (costs beyond), m
 
     def __post_init__(self) -> None:
         positive = (
@@ -85,7 +86,7 @@ class AStarPPParams:
         )
         nonneg = (
             *("safety_margin_m", "soft_clearance_m", "w_near", "w_inscribed"),
-            *("proximity_m", "v_min_mps", "voxel_m"),
+            *("proximity_m", "v_min_mps", "voxel_m", "unknown_clearance_m"),
         )
         _check("AStarPPParams", self, positive, nonneg)
         if self.lookahead_min_m > self.lookahead_max_m:

@@ -95,11 +95,13 @@ class DWAParams:
     localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
     unknown_is_obstacle: bool = True  # prior map: never-observed cells count as obstacles
     unknown_margin_m: float = 8.0  # the unknown grid covers start and goal plus this border, m
+    unknown_clearance_m: float = 0.1  # the centre keeps this from unknown cells (+ margin), m
 
     def __post_init__(self) -> None:
         positive: tuple[str, ...] = ("horizon_s", "rollout_dt_s", "window_periods")
         positive += ("clearance_cap_m", "unknown_margin_m")
-        nonneg = ("safety_margin_m", "w_heading", "w_progress", "w_clearance", "w_speed")
+        nonneg: tuple[str, ...] = ("safety_margin_m", "w_heading", "w_progress", "w_clearance")
+        nonneg += ("w_speed", "unknown_clearance_m")
         _check("DWAParams", self, positive + ("goal_tolerance_m",), nonneg + ("voxel_m",))
         for name in ("n_v", "n_omega"):
             value = getattr(self, name)
@@ -199,6 +201,11 @@ class ObstacleField:
         unknown_is_obstacle: with a prior map that knows what was never observed
             (:func:`knows_unknown`), those cells are obstacles too (see :meth:`prepare`).
         unknown_margin_m: border of the unknown grid around start and goal, m.
+        unknown_clearance_m: the robot's centre keeps this from never-observed cells, m.
+            Unknown space is the map's edge, not a body: the env ends an episode when the
+            centre (not the footprint) leaves observed free space, so the distance to it is
+            reported as ``d_unknown + footprint_radius − unknown_clearance_m`` and each
+            policy's footprint rule then keeps the centre that far (plus its own margin) out.
     """
 
     def __init__(
@@ -209,6 +216,7 @@ class ObstacleField:
         voxel_m: float = 0.05,
         unknown_is_obstacle: bool = False,
         unknown_margin_m: float = 8.0,
+        unknown_clearance_m: float = 0.1,
     ):
         self.context = context
         self.prior = context.prior_map if context.map_access == "prior" else None
@@ -220,6 +228,7 @@ class ObstacleField:
             unknown_is_obstacle and self.prior is not None and knows_unknown(self.prior)
         )
         self.unknown_margin_m = unknown_margin_m
+        self.unknown_offset_m = context.footprint_radius_m - unknown_clearance_m
         self.unknown: UnknownGrid | None = None
 
     def prepare(self, pose_ne: npt.ArrayLike, goal_ne: npt.ArrayLike, res: float = 0.1) -> None:
@@ -264,14 +273,14 @@ class ObstacleField:
         """(..., 2) N-E points, m → (...,) distance to the prior map's surface (inf: none), m.
 
         With the unknown grid built (:meth:`prepare`), the distance to never-observed space
-        when that is nearer.
+        (offset as the class docstring says) when that is nearer.
         """
         pts = self._ned(points_ne)
         if self.prior is None:
             return np.full(pts.shape[:-1], np.inf)
         d = np.asarray(self.prior.distance(pts), dtype=np.float64).reshape(pts.shape[:-1])
         if self.unknown is not None:
-            d = np.minimum(d, self.unknown.lookup(points_ne))
+            d = np.minimum(d, self.unknown.lookup(points_ne) + self.unknown_offset_m)
         return d
 
     def distance(self, points_ne: npt.ArrayLike, upper_m: float = math.inf) -> FloatArray:
@@ -351,6 +360,7 @@ class ObstacleFieldPolicy:
             unknown_margin_m=getattr(
                 self.params, "unknown_margin_m", getattr(self.params, "grid_margin_m", 8.0)
             ),
+            unknown_clearance_m=getattr(self.params, "unknown_clearance_m", 0.1),
         )
         self.localizer: Any = None
         if getattr(self.params, "localize", "none") == "scan":

@@ -79,11 +79,14 @@ def test_unknown_grid_distance_and_a_map_that_cannot_tell():
     ctx = PolicyContext(map_access="prior", prior_map=HoleyPrior(np.array([[20.0, 20.0]])))
     field = ObstacleField(ctx, remember=False, unknown_is_obstacle=True)
     field.prepare(np.zeros(2), np.array([6.0, 0.0]))
+    off_m = field.unknown_offset_m  # the centre keeps unknown_clearance_m: r − 0.1 m
+    assert off_m == pytest.approx(ctx.footprint_radius_m - 0.1)
     d = field.distance_prior(np.array([[3.0, 0.0], [1.5, 0.0], [0.0, 0.0], [50.0, 0.0]]))
-    assert d[0] == 0.0  # inside the unknown box
+    d = d - off_m
+    assert d[0] == pytest.approx(0.0)  # inside the unknown box
     assert d[1] == pytest.approx(1.0, abs=0.1)  # 1 m short of it (cell-size lower bound)
     assert d[2] == pytest.approx(2.5, abs=0.1)
-    assert d[3] == 0.0  # outside the grid counts as unknown
+    assert d[3] == pytest.approx(0.0)  # outside the grid counts as unknown
     plain = PolicyContext(map_access="prior", prior_map=PointClearanceMap([[20.0, 20.0, 0.0]]))
     off = ObstacleField(plain, remember=False, unknown_is_obstacle=True)
     off.prepare(np.zeros(2), np.array([6.0, 0.0]))
