@@ -72,7 +72,10 @@ class RHCPolicyParams:
     # 0.37 m short of B. The terrain needs > 0; its field error does not matter (the planner's
     # checks and the matcher's distances are exact).
     terrain_isolevel_m: float = 0.01
-    unknown_blocked: bool = True  # terrain online map: plan only through observed free space
+    # plan only through observed free space when the map records it: the terrain online map,
+    # and a prior map that can tell never-observed space (ImplicitTerrain; not a point map).
+    # The same information DWA, A* + PP and APF use (docs/benchmarks.md, "Unknown space").
+    unknown_blocked: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.replan_timeout_s) and self.replan_timeout_s > 0.0):
@@ -152,7 +155,7 @@ class RHCPolicy:
     def _start_episode(self, ctx: PolicyContext) -> None:
         self.context = ctx
         params = dataclasses.replace(self._base_params, footprint_radius_m=ctx.footprint_radius_m)
-        if self._terrain_online(ctx) and self.settings.unknown_blocked:
+        if self.settings.unknown_blocked and self._map_knows_free_space(ctx):
             params = dataclasses.replace(params, unknown_is_free=False)
         if self.planner.params != params:
             self.planner = RHCPlanner(params)
@@ -226,6 +229,14 @@ class RHCPolicy:
                 min_cell_m=s.terrain_cell_m, isolevel=s.terrain_isolevel_m, z_ref=ctx.z_ned_m
             )
         return PointClearanceMap(planar=True, voxel_m=self.settings.voxel_m)
+
+    def _map_knows_free_space(self, ctx: PolicyContext) -> bool:
+        """True when this episode's map tells never-observed space from observed free space."""
+        if ctx.map_access == "prior":
+            prior = ctx.prior_map
+            has = prior is not None and hasattr(prior, "occupancy_state")
+            return has and bool(getattr(prior, "occupancy_informative", True))
+        return self._terrain_online(ctx)
 
     def _terrain_online(self, ctx: PolicyContext) -> bool:
         """True when this episode maps online into the default terrain map."""

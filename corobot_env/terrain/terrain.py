@@ -299,6 +299,16 @@ class ImplicitTerrain:
         exact = queries.exact_point_segments(self.index2)
         return queries.free_segments(self.field2, pa, pb, thr, exact).reshape(shape)
 
+    @property
+    def occupancy_informative(self) -> bool:
+        """True once a scan's rays were carved: only then does UNKNOWN mean "never observed".
+
+        A map built from bare points (no sensor origins, so no scans) knows surfaces but no
+        free space; planners then treat UNKNOWN as free (``ClearanceMap``'s
+        ``occupancy_informative``).
+        """
+        return self.counts["scans"] > 0
+
     def occupancy_state(self, points: npt.ArrayLike) -> npt.NDArray[np.int8]:
         """FREE (0), OCCUPIED (1) or UNKNOWN (−1) at (..., 3) NED points, from ray carving.
 

@@ -94,3 +94,20 @@ def test_the_policy_maps_into_the_terrain_and_blocks_unknown() -> None:
     points = RHCPolicy(settings=dataclasses.replace(RHCPolicyParams(), online_map="points"))
     points.reset(context=PolicyContext(map_access="online"))
     assert points.planner.params.unknown_is_free
+
+
+def test_a_prior_map_that_knows_free_space_blocks_unknown_a_point_map_does_not(
+    half_seen: ScanTerrain,
+) -> None:
+    from corobot_env.baselines.maps import PointClearanceMap
+
+    terrain_prior = RHCPolicy()
+    terrain_prior.reset(context=PolicyContext(map_access="prior", prior_map=half_seen))
+    assert not terrain_prior.planner.params.unknown_is_free
+    points = PointClearanceMap([[8.0, 0.0, 0.0]], planar=True)
+    point_prior = RHCPolicy()
+    point_prior.reset(context=PolicyContext(map_access="prior", prior_map=points))
+    assert point_prior.planner.params.unknown_is_free  # a point map cannot tell unseen space
+    off = RHCPolicy(settings=RHCPolicyParams(unknown_blocked=False))
+    off.reset(context=PolicyContext(map_access="prior", prior_map=half_seen))
+    assert off.planner.params.unknown_is_free
