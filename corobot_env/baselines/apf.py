@@ -8,7 +8,7 @@ The robot descends ``U = U_att + U_rep`` in the N-E plane:
   ``ρ = distance − footprint radius``):
   ``F_rep = k_rep · (1/ρ − 1/ρ₀) / ρ² · ∇d`` for ρ < ρ₀, with ∇d the unit gradient of the
   obstacle distance (central differences of the
-  :class:`~corobot_env.baselines.dwa.ObstacleField`, the same obstacles as every baseline;
+  :class:`~corobot_env.baselines.obstacles.ObstacleField`, the same obstacles as every baseline;
   with a prior map's never-observed cells among them when ``unknown_is_obstacle``);
 - a vortex term (Masoud & Masoud's rotational field): where the repulsion opposes the goal
   direction, the repulsive force turned by 90° is added, towards the side of the goal, so the
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.baselines.dwa import ObstacleFieldPolicy, _check
+from corobot_env.baselines.obstacles import ObstacleFieldPolicy, _check
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
 from corobot_env.core.rotations import wrap_angle
 from corobot_env.envs.kinematics import apply_wheel_limits, wheel_speeds_from_twist

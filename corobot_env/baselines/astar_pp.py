@@ -1,7 +1,7 @@
 """Grid A* global path + regulated pure pursuit (Macenski et al. 2023), behind ``Policy``.
 
 Global layer: a clearance grid (``resolution_m``) over the box around start and goal, from the
-same :class:`~corobot_env.baselines.dwa.ObstacleField` as every local baseline (the prior map
+same :class:`~corobot_env.baselines.obstacles.ObstacleField` as every local baseline (the prior map
 when the suite gives one, the policy's own scans otherwise). Never-observed space of a prior
 map that knows it (``occupancy_state`` UNKNOWN) is an obstacle with ``unknown_is_obstacle``
 (default; the unknown grid spans the same box as the A* grid); online it is free. Cells
@@ -39,8 +39,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import distance_transform_edt
 
-from corobot_env.baselines.dwa import ObstacleField, ObstacleFieldPolicy, _check
 from corobot_env.baselines.errors import BaselineError
+from corobot_env.baselines.obstacles import ObstacleField, ObstacleFieldPolicy, _check
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
 from corobot_env.envs.kinematics import apply_wheel_limits, diff_drive_step, wheel_speeds_from_twist
 

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from corobot_env.baselines.dwa import DWAParams, DWAPolicy, ObstacleField, sensor_pose
+from corobot_env.baselines.dwa import DWAParams, DWAPolicy
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import PointClearanceMap
+from corobot_env.baselines.obstacles import ObstacleField, sensor_pose
 from corobot_env.baselines.policy import PolicyContext
 from corobot_env.envs.kinematics import DiffDriveParams, body_twist, diff_drive_step
 from corobot_env.evaluation.episode import run_episode

@@ -10,8 +10,9 @@ import pytest
 
 from corobot_env.baselines.apf import ApfParams, ApfPolicy
 from corobot_env.baselines.astar_pp import AStarPPParams, AStarPPPolicy
-from corobot_env.baselines.dwa import DWAParams, DWAPolicy, ObstacleField
+from corobot_env.baselines.dwa import DWAParams, DWAPolicy
 from corobot_env.baselines.maps import Occupancy, PointClearanceMap
+from corobot_env.baselines.obstacles import ObstacleField
 from corobot_env.baselines.policy import PolicyContext
 from corobot_env.evaluation.episode import policy_context, run_episode
 from corobot_env.evaluation.toy import ToyEnv, toy_suite, wall
