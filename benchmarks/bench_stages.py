@@ -335,6 +335,37 @@ def bench_loop(quick: bool) -> Section:
     return "Bench episodes, CPU time per policy (profile_bench.py, campus-easy test)", body
 
 
+def rl_throughput(quick: bool) -> Section:
+    """PPO training throughput (env steps/s, learning included) of the shipped config."""
+    title = "RL training throughput (PPO, the shipped config)"
+    if peer("stable_baselines3") is None:
+        return title, "stable-baselines3 not installed (`rl` extra): skipped."
+    import dataclasses
+    import tempfile
+
+    from corobot_env.baselines.rl.config import TrainConfig
+    from corobot_env.baselines.rl.train import train
+    from corobot_env.data import DATA_DIR
+
+    shipped = DATA_DIR / "policies" / "ppo-campus-easy.train.toml"
+    steps = 4_096 if quick else 16_384
+    base = TrainConfig.from_file(shipped)
+    config = dataclasses.replace(
+        base, timesteps=steps, max_wall_s=0.0, eval_freq=0, checkpoint_freq=0,
+        progress_bar=False, tensorboard=False,
+    )  # fmt: skip
+    with tempfile.TemporaryDirectory() as out:
+        result = train(config, out)
+    body = (
+        f"`corobot train --config corobot_env/data/policies/{shipped.name}` cut to "
+        f"{steps:,} steps (no evaluation, checkpoints or TensorBoard), {config.n_envs} "
+        f"{config.vec_env} envs on campus-easy: {result.steps_this_run:,} env steps in "
+        f"{result.wall_s:.1f} s of `learn` = **{result.steps_per_s:,.0f} env steps/s** "
+        f"(goal ≥ 1,000 on 2 cores; worker start-up not included)."
+    )
+    return title, body
+
+
 SECTIONS: dict[str, Callable[[argparse.Namespace], Section]] = {
     "fusion": lambda a: fusion(a.repeat),
     "terrain": lambda a: terrain(a.quick),
@@ -344,6 +375,7 @@ SECTIONS: dict[str, Callable[[argparse.Namespace], Section]] = {
     "baselines": lambda a: baselines(a.quick),
     "dwa": lambda a: dwa_vs_pythonrobotics(a.quick),
     "bench": lambda a: bench_loop(a.quick),
+    "rl": lambda a: rl_throughput(a.quick),
 }
 
 
