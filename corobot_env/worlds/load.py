@@ -11,6 +11,7 @@ parameters and code version.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import warnings
@@ -310,7 +311,7 @@ def build_world(
         world_hash=truth_hash(origin, p.resolution_m, occupied, free),
         origin_lla=cloud.origin_lla,
         anchor_heading_deg=anchor_heading,
-        params=dataclasses.asdict(p),
+        params=json.loads(json.dumps(dataclasses.asdict(p))),  # as a saved world reads back
         synthetic=tuple(cloud.synthetic),
         n_points=int(keep.sum()),
         n_scans=int(used.size),
