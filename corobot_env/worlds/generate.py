@@ -15,7 +15,9 @@ shared ones (:mod:`corobot_env.core.margins`), recorded in each suite:
 
 - ``campus-easy``: straight distance 5–15 m, shortest/straight ≤ 1.3 on the truth and (prior
   suites) on the prior map at ``prior_margin_m``.
-- ``campus-hard``: straight distance 5–25 m, shortest/straight > 1.3 (detours); at least half
+- ``campus-hard``: straight distance 5–25 m, shortest/straight > 1.3 (detours), and a shortest
+  path drivable within the episode's time limit (:func:`hard_max_shortest_m`: at top speed in
+  :data:`HARD_TIME_SHARE` of it, the rest left for turns and slowing); at least half
   of them pass a narrow passage (:func:`.passages.narrowest_gap_m`: away from start and goal,
   the path runs between obstacles on both sides less than ``NARROW_GAP_M`` = 1.2 m apart).
 - ``thesis``: B = A + (−10, −10) m NED (the thesis's closed loop), with B reachable and the
@@ -60,6 +62,27 @@ class Proof:
     shortest_m: float
     cells: np.ndarray
     min_clearance_m: float
+
+
+#: A hard scenario's shortest path must take at most this share of the episode time limit at
+#: top speed (the rest is for turning on the spot and slowing near obstacles and the goal).
+HARD_TIME_SHARE = 0.5
+#: The shipped suites in generation order (each one's random stream is keyed by its index).
+SUITE_ORDER = ("campus-easy", "campus-hard", "thesis")
+
+
+def hard_max_shortest_m() -> float:
+    """Longest shortest path of a hard scenario, m: v_max × time limit × share (24.75 m).
+
+    The registered ``Corobot-RHC-v0`` ends an episode after ``MAX_EPISODE_STEPS`` control
+    periods; a scenario an ideal robot cannot finish in time measures nothing.
+    """
+    from corobot_env import MAX_EPISODE_STEPS
+    from corobot_env.envs.corobot_rhc import EnvConfig
+    from corobot_env.envs.kinematics import DiffDriveParams
+
+    limit_s = MAX_EPISODE_STEPS * EnvConfig().control_period_s
+    return round(HARD_TIME_SHARE * DiffDriveParams().max_speed_mps * limit_s, 4)
 
 
 def inflation_m() -> float:
@@ -137,6 +160,8 @@ def _classify(
     if (kind == "easy") != (proof.shortest_m / straight <= EASY_MAX_RATIO):
         return None
     if kind == "hard":
+        if proof.shortest_m > hard_max_shortest_m():
+            return None
         return proof, narrowest_gap_m(world, proof.cells, start, goal) < NARROW_GAP_M
     if map_access == "prior":  # easy on the map the planners get, too
         prior = PriorGrid.of(world).shortest_m(start, goal, prior_margin_m())
@@ -253,9 +278,12 @@ def generate_suites(
 
     world = load_world(world_name)
     cmd = f"corobot worlds suites --world {world_name} --seed {seed} --out {out_dir}"
-    wanted = only or ["campus-easy", "campus-hard", "thesis"]
+    wanted = only or list(SUITE_ORDER)
     written = []
-    for k, name in enumerate(wanted):
+    for name in wanted:
+        # each suite's stream is keyed by its place in the full list, so --only gives the same
+        # suite as a full run
+        k = SUITE_ORDER.index(name) if name in SUITE_ORDER else len(SUITE_ORDER)
         rng = np.random.default_rng([seed, k])
         gen: dict[str, Any] = {
             "command": cmd,
@@ -271,6 +299,7 @@ def generate_suites(
             scen = campus_scenarios(world, rng, name.split("-")[1], 30, 10, narrow_ids=narrow)
             if name == "campus-hard":
                 gen["narrow_passage"] = {"gap_below_m": NARROW_GAP_M, "ids": narrow}
+                gen["max_shortest_m"] = hard_max_shortest_m()
             extra = {"generator": gen}
         else:
             raise WorldError(f"unknown suite {name!r}; generated: campus-easy, campus-hard, thesis")

@@ -12,6 +12,7 @@ from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.worlds import World, WorldError, load_suite, shipped_suites
 from corobot_env.worlds.generate import (
     campus_scenarios,
+    hard_max_shortest_m,
     inflation_m,
     make_suite,
     prior_margin_m,
@@ -38,6 +39,10 @@ def test_shipped_suite_rules_hold() -> None:
     for s in easy.scenarios:
         assert 5.0 <= s.straight_m <= 15.0 + 1e-9 and s.difficulty <= 1.3
     assert all(s.difficulty > 1.3 for s in hard.scenarios)
+    # drivable in the registered time limit: half of 1500 × 0.1 s at 0.33 m/s
+    assert hard_max_shortest_m() == pytest.approx(0.5 * 150.0 * 0.33)
+    assert hard.extra["generator"]["max_shortest_m"] == hard_max_shortest_m()
+    assert all(s.shortest_m <= hard_max_shortest_m() for s in hard.scenarios)
     for s in thesis.scenarios:
         assert np.allclose(np.subtract(s.goal, s.start[:2]), (-10.0, -10.0), atol=1e-6)
         assert s.difficulty >= 1.03
@@ -123,6 +128,7 @@ def test_suite_round_trip_and_generation_on_the_small_world(
     assert report["all_proved"] and all(r["prior_reachable"] for r in report["scenarios"])
     assert [s.split for s in easy] == ["train"] * 3 + ["test"] * 2
     assert all(s.difficulty <= 1.3 for s in easy) and all(s.difficulty > 1.3 for s in hard)
+    assert all(s.shortest_m <= hard_max_shortest_m() for s in hard)
     # Same seed, same scenarios.
     assert campus_scenarios(small_world, np.random.default_rng(0), "easy", 3, 2) == easy
 
@@ -172,3 +178,30 @@ def test_shipped_suites_match_and_are_proved_on_the_campus(campus_world: World) 
     hard = load_suite("campus-hard")
     subset = make_suite(campus_world, "hard", list(hard.scenarios[:3]), {})
     assert verify_suite(subset, campus_world)["all_proved"]
+
+
+def test_only_one_suite_draws_the_stream_of_a_full_run(
+    monkeypatch: pytest.MonkeyPatch, small_world: World, tmp_path: Path
+) -> None:
+    """``--only campus-hard`` must give the campus-hard of the full command (same stream)."""
+    from corobot_env.worlds import generate, load
+
+    draws: dict[tuple[str, ...], dict[str, float]] = {}
+
+    def fake_campus(world, rng, kind, n_train, n_test, **kw):
+        draws.setdefault(tuple(wanted), {})[kind] = float(rng.random())
+        return []
+
+    monkeypatch.setattr(load, "load_world", lambda name: small_world)
+    monkeypatch.setattr(generate, "campus_scenarios", fake_campus)
+    monkeypatch.setattr(generate, "thesis_scenarios", lambda world, n_train: [])
+
+    class _Saved:
+        def save(self, path: Path) -> Path:
+            return path
+
+    monkeypatch.setattr(generate, "make_suite", lambda *a, **k: _Saved())
+    for wanted in (list(generate.SUITE_ORDER), ["campus-hard"]):
+        generate.generate_suites("small-test", 0, tmp_path, only=wanted)
+    full, alone = draws[tuple(generate.SUITE_ORDER)], draws[("campus-hard",)]
+    assert alone["hard"] == full["hard"] and full["easy"] != full["hard"]
