@@ -40,7 +40,12 @@ import numpy.typing as npt
 from scipy.ndimage import distance_transform_edt
 
 from corobot_env.baselines.errors import BaselineError
-from corobot_env.baselines.obstacles import ObstacleField, ObstacleFieldPolicy, _check
+from corobot_env.baselines.obstacles import (
+    ObstacleField,
+    ObstacleFieldPolicy,
+    _check,
+    grid_lookup,
+)
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
 from corobot_env.envs.kinematics import apply_wheel_limits, diff_drive_step, wheel_speeds_from_twist
 
@@ -162,12 +167,7 @@ class ClearanceGrid:
 
     def lookup(self, ne: npt.ArrayLike) -> FloatArray:
         """(..., 2) N-E m → clearance of the holding cell (0 outside the grid), m."""
-        q = np.asarray(ne, dtype=np.float64)
-        ij = np.floor((q - self.origin) / self.resolution_m).astype(np.int64)
-        h, w = self.clearance.shape
-        inside = (ij[..., 0] >= 0) & (ij[..., 0] < h) & (ij[..., 1] >= 0) & (ij[..., 1] < w)
-        vals = self.clearance[np.clip(ij[..., 0], 0, h - 1), np.clip(ij[..., 1], 0, w - 1)]
-        return np.where(inside, vals, 0.0)
+        return grid_lookup(self.clearance, self.origin, self.resolution_m, ne)
 
 
 def clearance_grid(

@@ -101,12 +101,22 @@ class UnknownGrid:
 
     def lookup(self, points_ne: npt.ArrayLike) -> FloatArray:
         """(..., 2) N-E m → (...,) distance to the nearest unknown cell (0 outside the box), m."""
-        q = np.asarray(points_ne, dtype=np.float64)
-        ij = np.floor((q - self.origin) / self.resolution_m).astype(np.int64)
-        h, w = self.distance.shape
-        inside = (ij[..., 0] >= 0) & (ij[..., 0] < h) & (ij[..., 1] >= 0) & (ij[..., 1] < w)
-        vals = self.distance[np.clip(ij[..., 0], 0, h - 1), np.clip(ij[..., 1], 0, w - 1)]
-        return np.where(inside, vals, 0.0)
+        return grid_lookup(self.distance, self.origin, self.resolution_m, points_ne)
+
+
+def grid_lookup(
+    grid: FloatArray, origin: FloatArray, resolution_m: float, points_ne: npt.ArrayLike
+) -> FloatArray:
+    """(..., 2) N-E m → the value of the holding cell of ``grid`` (0 outside it).
+
+    ``grid[i, j]`` covers N ∈ [origin_N + i·res, +res), E ∈ [origin_E + j·res, +res), m.
+    """
+    q = np.asarray(points_ne, dtype=np.float64)
+    ij = np.floor((q - origin) / resolution_m).astype(np.int64)
+    h, w = grid.shape
+    inside = (ij[..., 0] >= 0) & (ij[..., 0] < h) & (ij[..., 1] >= 0) & (ij[..., 1] < w)
+    vals = grid[np.clip(ij[..., 0], 0, h - 1), np.clip(ij[..., 1], 0, w - 1)]
+    return np.asarray(np.where(inside, vals, 0.0), dtype=np.float64)
 
 
 def prior_state(prior: Any, points_ne: FloatArray, z: float) -> npt.NDArray[np.int8]:
