@@ -17,7 +17,7 @@ freiburg-campus] [--irsim-steps M] [--profile] [--json OUT]``. Prints:
   The ratios divide the single-env figure on small-test by each, in wall time and in CPU time
   (CPU time is the robust one on a shared machine: both sides measured the same way).
 
-The goals (issue 4): ≥ 3,000 steps/s for one env, ≥ 10× ir-sim. Figures are the best of R
+The goals: ≥ 3,000 steps/s for one env, ≥ 10× ir-sim. Figures are the best of R
 repeats (the machine is shared; the load average is printed beside them); the single env also
 reports steps per CPU-second of its own process, which a loaded machine distorts far less.
 """

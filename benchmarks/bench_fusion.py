@@ -1,7 +1,7 @@
 """Fusion speed: registration of the whole Freiburg log, and geodesy side by side with pymap3d.
 
 Run: ``python benchmarks/bench_fusion.py [--repeat N]``. Prints rates (best of N runs) and, for
-geodesy, the ratio to pymap3d on the same 1M points. Goals (issue 2): registration ≥ 5 M
+geodesy, the ratio to pymap3d on the same 1M points. Goals: registration ≥ 5 M
 returns/s; geodesy not slower than pymap3d.
 """
 

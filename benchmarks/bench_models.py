@@ -11,7 +11,7 @@ Run: ``python benchmarks/bench_models.py [--repeat N] [--poses K] [--synthetic]`
 - contacts: µs per ``footprint_collides`` in the open, near an obstacle, and ``check_contact``
   in contact.
 
-Goal (issue 4): ``cast_scan`` ≲ 150 µs, so the whole env can reach 3,000 steps/s.
+Goal: ``cast_scan`` ≲ 150 µs, so the whole env can reach 3,000 steps/s.
 ``--synthetic`` uses a 4,300 × 3,600 random-clutter grid instead of the campus (no world build).
 """
 
@@ -27,10 +27,10 @@ from collections.abc import Callable
 import numpy as np
 
 from corobot_env.envs.contacts import check_contact, footprint_collides
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.envs.kinematics import DiffDriveParams, apply_wheel_limits, diff_drive_step
 from corobot_env.envs.lidar import HAVE_NUMBA, LidarParams, cast_scan
 from corobot_env.fusion.estimator import CorobotEkf, EstimatorParams
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 
 def best_of(repeat: int, fn: Callable[[], object]) -> float:

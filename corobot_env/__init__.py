@@ -12,11 +12,9 @@ the env module loads only on ``gym.make``; the registered ``TimeLimit`` of
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from corobot_env.core.robot import MAX_EPISODE_STEPS
 
-#: Steps per episode before ``TimeLimit`` truncates: 1500 × 0.1 s = 150 s of simulated time
-#: (the thesis's closed loop reaches its goal in about 110 s).
-MAX_EPISODE_STEPS = 1500
+__version__ = "0.1.0"
 
 
 def _register() -> None:

@@ -9,7 +9,7 @@ The robot descends ``U = U_att + U_rep`` in the N-E plane:
   ``F_rep = k_rep · (1/ρ − 1/ρ₀) / ρ² · ∇d`` for ρ < ρ₀, with ∇d the unit gradient of the
   obstacle distance (central differences of the
   :class:`~corobot_env.baselines.obstacles.ObstacleField`, the same obstacles as every baseline;
-  with a prior map's never-observed cells among them when ``unknown_is_obstacle``);
+  with a prior map's never-observed cells among them when ``unknown_blocked``);
 - a vortex term (Masoud & Masoud's rotational field): where the repulsion opposes the goal
   direction, the repulsive force turned by 90° is added, towards the side of the goal, so the
   robot slides along walls instead of stopping in front of them; after ``stall_s`` with no
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.baselines.obstacles import ObstacleFieldPolicy, _check
+from corobot_env.baselines.obstacles import ObstacleFieldParams, ObstacleFieldPolicy, _check
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
 from corobot_env.core.rotations import wrap_angle
 from corobot_env.envs.kinematics import apply_wheel_limits, wheel_speeds_from_twist
@@ -47,7 +47,7 @@ FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class ApfParams:
+class ApfParams(ObstacleFieldParams):
     """Potential-field settings (SI units; tuned, see docs/benchmarks.md)."""
 
     k_att: float = 1.0  # attractive force scale (dimensionless, |F_att| ≤ k_att)
@@ -60,12 +60,7 @@ class ApfParams:
     rotate_deg: float = 70.0  # turn on the spot when the force is this far off the heading, deg
     slow_m: float = 0.35  # forward speed scales down with footprint clearance below this, m
     stall_s: float = 6.0  # no 0.3 m progress for this long flips the vortex side (×2 per flip), s
-    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
-    voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
-    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
-    unknown_is_obstacle: bool = True  # prior map: never-observed cells repel as obstacles
     unknown_margin_m: float = 8.0  # the unknown grid covers start and goal plus this border, m
-    unknown_clearance_m: float = 0.1  # unknown cells repel as a surface this far inside them, m
 
     def __post_init__(self) -> None:
         positive: tuple[str, ...] = (
@@ -76,6 +71,11 @@ class ApfParams:
         nonneg = ("k_att", "k_rep", "voxel_m", "unknown_clearance_m")
         _check("ApfParams", self, positive, nonneg)
 
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the unknown grid around start and goal, m: ``unknown_margin_m``."""
+        return self.unknown_margin_m
+
 
 class ApfPolicy(ObstacleFieldPolicy):
     """Artificial potential field with vortex escape (see the module docstring).
@@ -83,6 +83,8 @@ class ApfPolicy(ObstacleFieldPolicy):
     Args:
         params: settings (defaults when None); limits come from the context.
     """
+
+    params: ApfParams
 
     def __init__(self, params: ApfParams | None = None) -> None:
         self.params = params if params is not None else ApfParams()

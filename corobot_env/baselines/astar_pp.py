@@ -3,7 +3,7 @@
 Global layer: a clearance grid (``resolution_m``) over the box around start and goal, from the
 same :class:`~corobot_env.baselines.obstacles.ObstacleField` as every local baseline (the prior map
 when the suite gives one, the policy's own scans otherwise). Never-observed space of a prior
-map that knows it (``occupancy_state`` UNKNOWN) is an obstacle with ``unknown_is_obstacle``
+map that knows it (``occupancy_state`` UNKNOWN) is an obstacle with ``unknown_blocked``
 (default; the unknown grid spans the same box as the A* grid); online it is free. Cells
 nearer than the footprint radius are lethal; within ``safety_margin_m + soft_clearance_m`` of
 that the cost rises quadratically (a costmap inflation). 8-connected A* with the octile
@@ -42,6 +42,7 @@ from scipy.ndimage import distance_transform_edt
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.obstacles import (
     ObstacleField,
+    ObstacleFieldParams,
     ObstacleFieldPolicy,
     _check,
     grid_lookup,
@@ -57,7 +58,7 @@ _MOVES += [(1, -1, _SQRT2), (1, 0, 1.0), (1, 1, _SQRT2)]
 
 
 @dataclass(frozen=True)
-class AStarPPParams:
+class AStarPPParams(ObstacleFieldParams):
     """Global grid and regulated pure pursuit settings (SI units; tuned, docs/benchmarks.md)."""
 
     resolution_m: float = 0.1  # global grid cell, m
@@ -77,11 +78,6 @@ class AStarPPParams:
     approach_m: float = 0.6  # slow down over the last this many metres of the path, m
     rotate_deg: float = 50.0  # rotate on the spot first when the lookahead is this far off, deg
     collision_horizon_s: float = 1.0  # the arc checked for collisions ahead, s
-    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
-    voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
-    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
-    unknown_is_obstacle: bool = True  # prior map: never-observed cells are lethal
-    unknown_clearance_m: float = 0.1  # centre within this of unknown is lethal (costs beyond), m
 
     def __post_init__(self) -> None:
         positive = (
@@ -96,6 +92,11 @@ class AStarPPParams:
         _check("AStarPPParams", self, positive, nonneg)
         if self.lookahead_min_m > self.lookahead_max_m:
             raise BaselineError("AStarPPParams.lookahead_min_m must not exceed lookahead_max_m")
+
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the unknown grid around start and goal, m: ``grid_margin_m``."""
+        return self.grid_margin_m
 
 
 def astar(cost: FloatArray, start: tuple[int, int], goal: tuple[int, int]) -> IntArray | None:
@@ -231,6 +232,8 @@ class AStarPPPolicy(ObstacleFieldPolicy):
     Args:
         params: settings (defaults when None); limits come from the context.
     """
+
+    params: AStarPPParams
 
     def __init__(self, params: AStarPPParams | None = None) -> None:
         self.params = params if params is not None else AStarPPParams()

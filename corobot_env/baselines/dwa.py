@@ -15,7 +15,7 @@ gets closer). The admissible rollout of least cost
 is driven for one period. Obstacles (:class:`ObstacleField`): the prior map when the context
 has one, plus the current scan; with ``map_access="online"`` every scan is kept in a map of
 the policy's own. With a prior map that knows what was never observed (``occupancy_state``
-UNKNOWN) and ``unknown_is_obstacle`` (default), unknown cells are obstacles too
+UNKNOWN) and ``unknown_blocked`` (default), unknown cells are obstacles too
 (:class:`UnknownGrid`). No admissible rollout: turn on the spot towards the goal.
 
 >>> from corobot_env.baselines.policy import PolicyContext
@@ -40,6 +40,7 @@ import numpy.typing as npt
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.obstacles import (
     FloatArray,
+    ObstacleFieldParams,
     ObstacleFieldPolicy,
     _check,
 )
@@ -54,7 +55,7 @@ from corobot_env.envs.kinematics import (
 
 
 @dataclass(frozen=True)
-class DWAParams:
+class DWAParams(ObstacleFieldParams):
     """DWA settings (SI units); the defaults are the tuned values of ``docs/benchmarks.md``."""
 
     horizon_s: float = 2.5  # rollout length T, s
@@ -69,12 +70,7 @@ class DWAParams:
     w_speed: float = 0.2  # weight of the forward speed (per v_max)
     clearance_cap_m: float = 1.0  # clearance beyond the margin that still earns reward, m
     v_min_mps: float = 0.0  # slowest forward speed sampled, m/s (0: no reversing)
-    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
-    voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
-    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
-    unknown_is_obstacle: bool = True  # prior map: never-observed cells count as obstacles
     unknown_margin_m: float = 8.0  # the unknown grid covers start and goal plus this border, m
-    unknown_clearance_m: float = 0.1  # the centre keeps this from unknown cells (+ margin), m
 
     def __post_init__(self) -> None:
         positive: tuple[str, ...] = ("horizon_s", "rollout_dt_s", "window_periods")
@@ -91,6 +87,11 @@ class DWAParams:
         if self.rollout_dt_s > self.horizon_s:
             raise BaselineError("DWAParams.rollout_dt_s must not exceed horizon_s")
 
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the unknown grid around start and goal, m: ``unknown_margin_m``."""
+        return self.unknown_margin_m
+
 
 class DWAPolicy(ObstacleFieldPolicy):
     """The Dynamic Window Approach behind the :class:`Policy` protocol.
@@ -98,6 +99,8 @@ class DWAPolicy(ObstacleFieldPolicy):
     Args:
         params: DWA settings (defaults when None); limits come from the context.
     """
+
+    params: DWAParams
 
     def __init__(self, params: DWAParams | None = None) -> None:
         self.params = params if params is not None else DWAParams()

@@ -3,7 +3,7 @@
 :class:`ObstacleField` answers clearance queries from the prior map (when the context has one)
 plus the current scan, or with ``map_access="online"`` from every scan kept in a map of the
 policy's own; with a prior map that knows what was never observed (``occupancy_state``
-UNKNOWN) and ``unknown_is_obstacle``, unknown cells count as obstacles too
+UNKNOWN) and ``unknown_blocked``, unknown cells count as obstacles too
 (:class:`UnknownGrid`). :class:`ObstacleFieldPolicy` is the episode start and step prologue
 the three share (context, vehicle limits, localizer, goal tolerance).
 """
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,34 @@ FloatArray = npt.NDArray[np.float64]
 _DEFAULT_LIDAR = LidarParams()
 #: Pose sources of the map-based baselines: RHC's scan-to-map localizer, or the fused pose.
 LOCALIZE = ("scan", "none")
+
+
+@dataclass(frozen=True)
+class ObstacleFieldParams:
+    """Settings the obstacle-field baselines (DWA, A* + PP, APF) share (SI units).
+
+    Each planner's parameter class extends this block with its own fields; the block is what
+    :class:`ObstacleFieldPolicy` reads to build the :class:`ObstacleField` and the localizer.
+
+    Attributes:
+        goal_tolerance_m: stop this close to the goal (half the env's 0.3 m radius), m.
+        voxel_m: the online map keeps one scan point per voxel of this size, m.
+        localize: ``"scan"``: correct the fused pose by scan-to-map matching; ``"none"``.
+        unknown_blocked: with a prior map that knows what was never observed, those cells
+            are obstacles (DWA, A* + PP: lethal; APF: they repel).
+        unknown_clearance_m: the centre keeps this from unknown cells (plus the margin), m.
+    """
+
+    goal_tolerance_m: float = 0.15
+    voxel_m: float = 0.05
+    localize: str = "scan"
+    unknown_blocked: bool = True
+    unknown_clearance_m: float = 0.1
+
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the unknown grid around start and goal, m (each planner says which)."""
+        raise NotImplementedError
 
 
 def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[str, ...]) -> None:
@@ -143,7 +172,7 @@ class ObstacleField:
         context: gives the prior map (when ``map_access == "prior"``), beams and range limits.
         remember: keep every scan (online mapping) instead of only the latest one.
         voxel_m: voxel size of the kept scan points, m.
-        unknown_is_obstacle: with a prior map that knows what was never observed
+        unknown_blocked: with a prior map that knows what was never observed
             (:func:`knows_unknown`), those cells are obstacles too (see :meth:`prepare`).
         unknown_margin_m: border of the unknown grid around start and goal, m.
         unknown_clearance_m: the robot's centre keeps this from never-observed cells, m.
@@ -159,7 +188,7 @@ class ObstacleField:
         *,
         remember: bool,
         voxel_m: float = 0.05,
-        unknown_is_obstacle: bool = False,
+        unknown_blocked: bool = False,
         unknown_margin_m: float = 8.0,
         unknown_clearance_m: float = 0.1,
     ):
@@ -170,7 +199,7 @@ class ObstacleField:
         self.sensed = PointClearanceMap(planar=True, voxel_m=voxel_m)
         self._scan_tree: cKDTree | None = None  # the latest scan's N-E points (not remembering)
         self.use_unknown = bool(
-            unknown_is_obstacle and self.prior is not None and knows_unknown(self.prior)
+            unknown_blocked and self.prior is not None and knows_unknown(self.prior)
         )
         self.unknown_margin_m = unknown_margin_m
         self.unknown_offset_m = context.footprint_radius_m - unknown_clearance_m
@@ -291,7 +320,7 @@ class ObstacleFieldPolicy:
     set ``self.params`` (with ``voxel_m`` and ``goal_tolerance_m``) before calling these.
     """
 
-    params: Any
+    params: ObstacleFieldParams
 
     def _start_episode(self, context: PolicyContext | None) -> None:
         self.context = context if context is not None else PolicyContext()
@@ -301,14 +330,12 @@ class ObstacleFieldPolicy:
             self.context,
             remember=online,
             voxel_m=self.params.voxel_m,
-            unknown_is_obstacle=getattr(self.params, "unknown_is_obstacle", False),
-            unknown_margin_m=getattr(
-                self.params, "unknown_margin_m", getattr(self.params, "grid_margin_m", 8.0)
-            ),
-            unknown_clearance_m=getattr(self.params, "unknown_clearance_m", 0.1),
+            unknown_blocked=self.params.unknown_blocked,
+            unknown_margin_m=self.params.unknown_border_m,
+            unknown_clearance_m=self.params.unknown_clearance_m,
         )
         self.localizer: Any = None
-        if getattr(self.params, "localize", "none") == "scan":
+        if self.params.localize == "scan":
             from corobot_env.baselines.localize import Localizer  # RHC's, same defaults
 
             self.localizer = Localizer()

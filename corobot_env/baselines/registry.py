@@ -5,10 +5,10 @@ Each name builds its policy with no arguments (defaults from the
 to the constructor (e.g. ``params=DWAParams(...)``). Modules are imported on first use, so
 naming one policy never imports the others (nor torch, for ``ppo``).
 
-``ppo`` loads the shipped stable-baselines3 model (``corobot_env/data/policies/ppo-*.zip``, or
-``corobot_env/data/models/ppo*.zip``; its ``VecNormalize`` statistics ``*.vecnormalize.pkl``
-beside it when there are any), or the model at ``path=…``, through the RL package's checkpoint
-loader when it is installed (layout checks) or :class:`~corobot_env.baselines.policy.SB3Policy`;
+``ppo`` loads the shipped stable-baselines3 model (``corobot_env/data/policies/ppo-*.zip``;
+its ``VecNormalize`` statistics ``*.vecnormalize.pkl`` beside it when there are any), or the
+model at ``path=…``, through the RL package's checkpoint loader when it is installed (layout
+checks) or :class:`~corobot_env.baselines.policy.SB3Policy`;
 without a model it raises a :class:`~corobot_env.baselines.errors.BaselineError` that says how
 to get one.
 
@@ -40,13 +40,9 @@ POLICIES: dict[str, tuple[str, str]] = {
 
 
 def shipped_models(prefix: str = "ppo") -> list[Path]:
-    """Shipped SB3 models: ``data/policies/<prefix>-*.zip`` then ``data/models/<prefix>*.zip``."""
-    root = Path(str(resources.files("corobot_env.data")))
-    found: list[Path] = []
-    for folder, pattern in (("policies", f"{prefix}-*.zip"), ("models", f"{prefix}*.zip")):
-        if (root / folder).is_dir():
-            found += sorted((root / folder).glob(pattern))
-    return found
+    """Shipped SB3 models: ``corobot_env/data/policies/<prefix>-*.zip``, sorted by name."""
+    folder = Path(str(resources.files("corobot_env.data"))) / "policies"
+    return sorted(folder.glob(f"{prefix}-*.zip")) if folder.is_dir() else []
 
 
 def _make_ppo(path: str | None = None, **kwargs: Any) -> Policy:

@@ -261,12 +261,12 @@ class RHCPlanner:
         ok = np.asarray(cmap.is_free(nodes, margin), dtype=bool).copy()
         if self.params.use_occupancy and ok.any():
             if not getattr(cmap, "occupancy_informative", True):
-                if not self.params.unknown_is_free:  # all it could say is UNKNOWN
+                if self.params.unknown_blocked:  # all it could say is UNKNOWN
                     ok[:] = False
                 return ok
             state = np.asarray(cmap.occupancy_state(nodes[ok]))
             good = state != Occupancy.OCCUPIED
-            if not self.params.unknown_is_free:
+            if self.params.unknown_blocked:
                 good &= state != Occupancy.UNKNOWN
             ok[ok] = good
         return ok
@@ -290,7 +290,7 @@ class RHCPlanner:
     ) -> npt.NDArray[np.bool_]:
         """Segments ``a``→``b`` (k, 3) clear ``need`` (k,) m: densified or by the map.
 
-        With ``unknown_is_free=False`` on a map that observes free space, every segment must
+        With ``unknown_blocked=True`` on a map that observes free space, every segment must
         also run through observed space only (:meth:`_known`).
         """
         out = self._clear_of_obstacles(cmap, a, b, need)
@@ -301,7 +301,7 @@ class RHCPlanner:
     def _checks_unknown(self, cmap: ClearanceMap) -> bool:
         p = self.params
         informative = getattr(cmap, "occupancy_informative", True)
-        return p.use_occupancy and not p.unknown_is_free and bool(informative)
+        return p.use_occupancy and p.unknown_blocked and bool(informative)
 
     def _known(
         self, cmap: ClearanceMap, a: FloatArray, b: FloatArray, p0: FloatArray

@@ -15,7 +15,6 @@ cone_deg=80 or 100
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ import numpy.typing as npt
 
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.core.margins import SAFETY_DISTANCE_M
+from corobot_env.core.records import check_keys
 from corobot_env.envs.kinematics import DiffDriveParams
 
 #: Largest tree the search builds (paths); larger settings are refused with a hint.
@@ -71,7 +71,7 @@ class RHCParams:
     densify_step_m: float = 0.05  # spacing of the intermediate points on each segment, m
     segment_check: str = "densify"  # "densify": planner samples; "map": map.segment_is_free
     batch_size: int = 8  # cheapest paths verified per batch (doubles each batch)
-    unknown_is_free: bool = True  # treat space the map never observed as free
+    unknown_blocked: bool = False  # space the map never observed blocks (False: it is free)
     use_occupancy: bool = True  # reject points the map says are inside an obstacle
     goal_tolerance_m: float = 0.15  # stop when the pose estimate is this close to B, m (half
     # the env's 0.3 m success radius on the truth, which a 0.05–0.1 m pose error would miss)
@@ -88,10 +88,13 @@ class RHCParams:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> RHCParams:
         """Build from a mapping; an unknown key raises, naming the valid ones."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise BaselineError(f"RHCParams: unknown keys {unknown}; valid keys: {sorted(names)}")
+        check_keys(
+            cls,
+            values,
+            BaselineError,
+            "RHCParams",
+            "{where}: unknown keys {unknown}; valid keys: {known}",
+        )
         return cls(**dict(values))
 
     # ---------------------------------------------------------------- derived

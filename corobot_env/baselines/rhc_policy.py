@@ -156,7 +156,7 @@ class RHCPolicy:
         self.context = ctx
         params = dataclasses.replace(self._base_params, footprint_radius_m=ctx.footprint_radius_m)
         if self.settings.unknown_blocked and self._map_knows_free_space(ctx):
-            params = dataclasses.replace(params, unknown_is_free=False)
+            params = dataclasses.replace(params, unknown_blocked=True)
         if self.planner.params != params:
             self.planner = RHCPlanner(params)
         self.planner.reset()

@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_emulated(args: argparse.Namespace, robot: Any, out: Path) -> int:
-    from corobot_env.hardware.emulated_robot import EmulatedRobot
+    from corobot_env.hardware.emulators.emulated_robot import EmulatedRobot
     from corobot_env.hardware.loop import open_devices
 
     world = _load_world(args.world or robot.emulation.world)

@@ -16,25 +16,25 @@ the thesis's Figs. 6.3.2–6.3.3.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from typing import TYPE_CHECKING
 
+from corobot_env.core.lazy import lazy_exports
 from corobot_env.demo.errors import DemoError
 
-_LAZY = {
-    "DemoConfig": "corobot_env.demo.config",
-    "DemoResult": "corobot_env.demo.run",
-    "DemoTrace": "corobot_env.demo.trace",
-    "TracingPolicy": "corobot_env.demo.trace",
-    "run_demo": "corobot_env.demo.run",
-    "report_lines": "corobot_env.demo.summary",
-}
+if TYPE_CHECKING:
+    from corobot_env.demo.config import DemoConfig
+    from corobot_env.demo.run import DemoResult, run_demo
+    from corobot_env.demo.summary import report_lines
+    from corobot_env.demo.trace import DemoTrace, TracingPolicy
 
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'corobot_env.demo' has no attribute {name!r}")
-
-
-__all__ = [*sorted(_LAZY), "DemoError"]
+__all__ = [
+    "DemoConfig",
+    "DemoError",
+    "DemoResult",
+    "DemoTrace",
+    "TracingPolicy",
+    "report_lines",
+    "run_demo",
+]

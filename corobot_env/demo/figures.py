@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.figures import new_figure
 from corobot_env.demo.config import DemoConfig
 from corobot_env.demo.errors import DemoError
 from corobot_env.demo.trace import DemoTrace
@@ -29,17 +30,6 @@ from corobot_env.demo.trace import DemoTrace
 F64 = npt.NDArray[np.float64]
 MARGIN_M = 2.0  # map shown around everything drawn, m
 PLANNED, EXECUTED, TRAVELLED = "gold", "limegreen", "red"
-
-
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise DemoError("demo figures need matplotlib: pip install 'corobot-env[viz]'") from exc
-    return plt
 
 
 class MapBackground:
@@ -135,10 +125,11 @@ def _robot(ax: Any, trace: DemoTrace, step: int) -> None:
 
 
 def _start_goal(ax: Any, trace: DemoTrace) -> None:
-    plt = _pyplot()
+    from matplotlib.patches import Circle
+
     ax.plot(trace.start[1], trace.start[0], "s", color="royalblue", mec="k", ms=8, label="A")
     ax.plot(trace.goal[1], trace.goal[0], "*", color="magenta", mec="k", ms=15, label="B")
-    ring = plt.Circle(
+    ring = Circle(
         (trace.goal[1], trace.goal[0]), trace.goal_tolerance_m, fill=False, color="magenta"
     )
     ax.add_patch(ring)
@@ -158,10 +149,10 @@ def panels_figure(
     trace: DemoTrace, bg: MapBackground, fractions: tuple[float, ...], path: Path
 ) -> Path:
     """Snapshots at ``fractions`` of the run in a grid of panels (cf. thesis Fig. 6.3.2)."""
-    plt = _pyplot()
     cols = min(len(fractions), 2 if len(fractions) == 4 else 3)
     rows = math.ceil(len(fractions) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 6.0 * rows), squeeze=False)
+    fig = new_figure(DemoError, "demo figures", figsize=(6.2 * cols, 6.0 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for k, (ax, f) in enumerate(zip(axes.ravel(), fractions, strict=False)):
         step = round(f * trace.steps)
         draw_state(ax, trace, step, bg, full=False)
@@ -173,20 +164,18 @@ def panels_figure(
     fig.suptitle(f"RHC + PI closed loop: {trace.title}", fontsize=12)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
 def full_figure(trace: DemoTrace, bg: MapBackground, path: Path, subtitle: str = "") -> Path:
     """The whole run with every plan's polyline (cf. thesis Fig. 6.3.3)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8.5, 8.5))
+    fig = new_figure(DemoError, "demo figures", figsize=(8.5, 8.5))
+    ax = fig.subplots()
     draw_state(ax, trace, trace.steps, bg, full=True)
     ax.legend(loc="best", fontsize=8, framealpha=0.85)
     ax.set_title(f"{trace.title}\n{subtitle or _label(trace, trace.steps)}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -194,11 +183,11 @@ def animation(trace: DemoTrace, bg: MapBackground, path: Path, frames: int) -> P
     """An animated GIF of the run (None when pillow is missing)."""
     if importlib.util.find_spec("PIL") is None:
         return None
-    plt = _pyplot()
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     steps = np.unique(np.linspace(0, trace.steps, frames).round().astype(int))
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    fig = new_figure(DemoError, "demo figures", figsize=(5.5, 5.5))
+    ax = fig.subplots()
 
     def frame(k: int) -> list[Any]:
         ax.clear()
@@ -208,7 +197,6 @@ def animation(trace: DemoTrace, bg: MapBackground, path: Path, frames: int) -> P
 
     anim = FuncAnimation(fig, frame, frames=len(steps), blit=False)
     anim.save(str(path), writer=PillowWriter(fps=8), dpi=72)
-    plt.close(fig)
     return path
 
 

@@ -103,7 +103,7 @@ def _planner(params: Any) -> dict[str, Any]:
         "footprint_radius_m": round(params.footprint_radius_m, 4),
         "margin_m": round(params.margin_m(), 4),
         "goal_tolerance_m": params.goal_tolerance_m,
-        "unknown_is_free": bool(params.unknown_is_free),
+        "unknown_blocked": bool(params.unknown_blocked),
     }
 
 
@@ -121,7 +121,7 @@ def report_lines(summary: dict[str, Any]) -> list[str]:
         f"{' (' + s['online_map'] + ')' if s.get('online_map') else ''}, seed {s['seed']}",
         f"  planner  Np={p['n_p']} Nc={p['n_c']} d={p['step_m']:g} m φh={p['cone_deg']:g}° "
         f"Δφh={p['resolution_deg']:g}° ({p['paths']} paths), margin {p['margin_m']:.3f} m"
-        f"{'' if p.get('unknown_is_free', True) else ', unknown space blocked'}",
+        f"{', unknown space blocked' if p.get('unknown_blocked', False) else ''}",
         f"  outcome  {outcome} in {s['time_s']:.1f} s (thesis: ~{s['thesis_time_s']:.0f} s), "
         f"path {s['path_length_m']:.1f} m (shortest {s['shortest_m']:.1f} m), "
         f"collisions {s['collisions']}",

@@ -19,7 +19,7 @@ The footprint is ``DiffDriveParams.length_m × width_m`` centred on the CM, opti
 margin on every side.
 
 >>> import numpy as np
->>> from corobot_env.envs.grid import OccupancyGrid2D
+>>> from corobot_env.worlds.grid import OccupancyGrid2D
 >>> from corobot_env.envs.kinematics import DiffDriveParams
 >>> occ = np.zeros((40, 40), bool); occ[:, 30] = True          # a wall at E = 0.5 m
 >>> g = OccupancyGrid2D(np.array([-1.0, -1.0]), 0.05, occ)
@@ -38,8 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.envs.kinematics import DiffDriveParams, ModelError
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

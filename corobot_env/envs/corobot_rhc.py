@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -14,8 +13,10 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from corobot_env.core.margins import SAFETY_DISTANCE_M
-from corobot_env.envs import EnvError
+from corobot_env.core.records import check_keys
+from corobot_env.core.robot import CONTROL_PERIOD_S
 from corobot_env.envs.contacts import check_contact
+from corobot_env.envs.errors import EnvError
 from corobot_env.envs.kinematics import (
     DiffDriveParams,
     action_to_wheel_speeds,
@@ -77,7 +78,7 @@ class EnvConfig:
     world_params: dict[str, Any] = field(default_factory=dict)
     suite: str | None = None
     split: str = "train"
-    control_period_s: float = 0.1
+    control_period_s: float = CONTROL_PERIOD_S
     goal_tolerance_m: float = 0.3
     goal_distance_m: tuple[float, float] = (3.0, 15.0)
     safety_margin_m: float = SAFETY_DISTANCE_M  # the shared d_s (core.margins), m
@@ -115,10 +116,13 @@ class EnvConfig:
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvConfig:
         """Validate ``gym.make`` keyword arguments; raises :class:`EnvError` naming bad keys."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(kwargs) - names)
-        if unknown:
-            raise EnvError(f"Corobot-RHC-v0: unknown arguments {unknown}; known: {sorted(names)}")
+        check_keys(
+            cls,
+            kwargs,
+            EnvError,
+            "Corobot-RHC-v0",
+            "{where}: unknown arguments {unknown}; known: {known}",
+        )
         fixed = dict(kwargs)
         for key, kind in NESTED.items():
             value = fixed.get(key)
@@ -238,7 +242,7 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
     >>> gym.make("Corobot-RHC-v0", world="small-test", control_period=0.1)
     Traceback (most recent call last):
     ...
-    corobot_env.envs.EnvError: Corobot-RHC-v0: unknown arguments ['control_period']; ...
+    corobot_env.envs.errors.EnvError: Corobot-RHC-v0: unknown arguments ['control_period']; ...
 
     ## Version History
 

@@ -5,7 +5,7 @@ from North seen from above (so a right turn makes yaw grow). Wheel speeds are th
 of the left and right wheel sets, m/s, forward positive.
 
 The model is the thesis's instantaneous centre of curvature (ICC) with the clockwise-positive
-sign that NED needs (THESIS.md, "Vehicle model"): ``ω = (V_l − V_r) / l_eff`` and
+sign that NED needs (Singh 2015, vehicle model): ``ω = (V_l − V_r) / l_eff`` and
 ``R = (l_eff / 2)(V_l + V_r) / (V_l − V_r)``, where ``l_eff = track × skid_factor`` is the
 effective track of a skid-steered chassis. Over ``dt`` the pose turns about the ICC by ``ω dt``;
 :func:`diff_drive_step` integrates that arc exactly through the chord form
@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core import robot
 from corobot_env.core.rotations import wrap_angle
-from corobot_env.envs import EnvError
+from corobot_env.envs.errors import EnvError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -74,7 +75,7 @@ class DiffDriveParams:
 
     Defaults and their sources:
 
-    - ``track_m`` 0.238 m: the CoroWare Corobot 2WD track (THESIS.md, "Vehicle model"). CoroWare's
+    - ``track_m`` 0.238 m: the CoroWare Corobot 2WD track (Singh 2015, vehicle model). CoroWare's
       own odometry node (``corobot_state_tf``) defaults to 0.254 m and multiplies it by 1.5 on
       the 4WD (skid-steer) Corobot; that is what ``skid_factor`` models.
     - ``wheel_radius_m`` 0.0525 m (105 mm wheels).
@@ -99,12 +100,12 @@ class DiffDriveParams:
 
     track_m: float = 0.238
     wheel_radius_m: float = 0.0525
-    max_wheel_speed_mps: float = 0.33
+    max_wheel_speed_mps: float = robot.MAX_WHEEL_SPEED_MPS
     max_yaw_rate_rps: float = math.pi / 2
     max_wheel_accel_mps2: float = 1.0
     skid_factor: float = 1.0
-    length_m: float = 0.30
-    width_m: float = 0.29
+    length_m: float = robot.LENGTH_M
+    width_m: float = robot.WIDTH_M
 
     def __post_init__(self) -> None:
         _finite_positive("track_m", self.track_m, "m (the CoroWare 2WD track is 0.238)")
@@ -137,7 +138,7 @@ class DiffDriveParams:
     @property
     def footprint_radius_m(self) -> float:
         """Radius of the circle about the CM that contains the footprint rectangle, m."""
-        return 0.5 * math.hypot(self.length_m, self.width_m)
+        return robot.footprint_radius_m(self.length_m, self.width_m)
 
     @property
     def max_speed_mps(self) -> float:
@@ -330,7 +331,7 @@ def _project_feasible(v: FloatArray, params: DiffDriveParams) -> FloatArray:
 
 
 def action_to_wheel_speeds(action: npt.ArrayLike, params: DiffDriveParams) -> FloatArray:
-    """THE scaling of a normalised action to wheel speeds (STYLE.md item 7).
+    """THE scaling of a normalised action to wheel speeds.
 
     ``action[..., 0]`` is the left wheel, ``action[..., 1]`` the right wheel, each in [-1, 1] as
     a fraction of ``max_wheel_speed_mps`` (the CoroWare ``MotorCommand`` left/right percent

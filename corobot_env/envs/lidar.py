@@ -6,7 +6,7 @@ defaults ``α_i = −135° + 0.25°·i`` and ``i = 540`` is straight ahead, so a
 **right** shows at **low** indices. The thesis's scan angle (positive right) is ``ψaz = −α``, and
 a beam's NED heading is ``yaw + mount_yaw + ψaz``.
 
-:func:`cast_scan` intersects every beam with an :class:`~corobot_env.envs.grid.OccupancyGrid2D`
+:func:`cast_scan` intersects every beam with an :class:`~corobot_env.worlds.grid.OccupancyGrid2D`
 (occupied cells are solid squares) in the N-E plane. It sphere-traces on the grid's distance
 field while far from obstacles and walks cell by cell (Amanatides-Woo) near them, so the range
 is the exact distance to the first occupied square along the beam. No return (nothing before
@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.envs.kinematics import ModelError
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 try:  # numba is optional: the numpy fallback gives the same ranges, only slower.
     from numba import njit

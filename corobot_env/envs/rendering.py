@@ -1,6 +1,6 @@
 """Top view of the env: map, robot, rays, path, goal and a policy's overlay (pure numpy raster).
 
-Drawing lives here, apart from the models (STYLE.md item 4). :func:`draw_frame` returns an
+Drawing lives here, apart from the models. :func:`draw_frame` returns an
 ``(H, W, 3)`` uint8 image with North up and East to the right, needing no display and no
 plotting library; :class:`HumanWindow` shows frames with matplotlib, imported only when
 ``render_mode="human"`` is used (the ``viz`` extra).
@@ -267,7 +267,7 @@ class HumanWindow:
         try:
             import matplotlib.pyplot as plt
         except ImportError as exc:  # pragma: no cover - matplotlib is in the viz extra
-            from corobot_env.envs import EnvError
+            from corobot_env.envs.errors import EnvError
 
             raise EnvError(
                 'render_mode="human" needs matplotlib: pip install "corobot-env[viz]"'

@@ -1,4 +1,4 @@
-"""The env's reward: named terms and one weighted sum (STYLE.md item 6).
+"""The env's reward: named terms and one weighted sum.
 
 Each term is a plain physical quantity of one control step; the reward is ``Σ w_k · term_k``
 with the weights of :class:`RewardWeights`. The env puts the terms in ``info["reward_terms"]``
@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.envs import EnvError
+from corobot_env.envs.errors import EnvError
 
 TERMS = ("progress", "goal", "collision", "time", "effort")
 

@@ -1,6 +1,6 @@
 """Clearance of the robot's true footprint from the truth occupancy (never from a planner map).
 
-The truth is an :class:`~corobot_env.envs.grid.OccupancyGrid2D` (occupied cells are squares of
+The truth is an :class:`~corobot_env.worlds.grid.OccupancyGrid2D` (occupied cells are squares of
 edge ``r``). The clearance of a pose is the exact Euclidean distance from the footprint
 rectangle (``length × width``, centred on the CM, body x forward, y right) to the nearest
 occupied cell **centre**, less ``r/2``: within ``(√2 − 1)·r/2`` of the distance to the cell
@@ -12,7 +12,7 @@ can be nearest to the rectangle lies within ``d_c + R`` of the centre (``R`` the
 circumradius), so one ball query per pose finds them all.
 
 >>> import numpy as np
->>> from corobot_env.envs.grid import OccupancyGrid2D
+>>> from corobot_env.worlds.grid import OccupancyGrid2D
 >>> g = OccupancyGrid2D.from_points(np.array([[2.025, 0.025]]), resolution_m=0.05, margin_m=0.5)
 >>> tc = TruthClearance(g, length_m=0.30, width_m=0.29)
 >>> tc.footprint_clearance([[0.0, 0.0, 0.0]]).round(4).tolist()   # 2.025 − 0.15 − 0.025
@@ -27,8 +27,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.evaluation.errors import EvaluationError
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 FloatArray = npt.NDArray[np.float64]
 _CHUNK = 256  # poses per ball query (bounds the temporaries)

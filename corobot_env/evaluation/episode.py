@@ -22,13 +22,12 @@ import numpy as np
 import numpy.typing as npt
 
 from corobot_env.baselines.policy import Policy, PolicyContext
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.evaluation import metrics
 from corobot_env.evaluation.clearance import TruthClearance
 from corobot_env.evaluation.errors import EvaluationError
 
-#: Default safety distance of ``unsafe_time_frac``: the thesis planner's d_s, m.
-SAFETY_DISTANCE_M = 0.2
 _TRUTH_CACHE: weakref.WeakKeyDictionary[Any, TruthClearance] = weakref.WeakKeyDictionary()
 #: Per-step hook ``on_step(step, obs, action, info)``: ``step`` counts env steps from 1,
 #: ``obs``/``info`` are what that ``env.step(action)`` returned.

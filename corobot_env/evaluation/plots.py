@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.core.figures import new_figure
 from corobot_env.evaluation.episode import EpisodeResult
 from corobot_env.evaluation.errors import EvaluationError
 
@@ -30,26 +31,15 @@ PANELS = (
 )
 
 
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise EvaluationError("plots need matplotlib: pip install 'corobot-env[viz]'") from exc
-    return plt
-
-
 def _policies(results: Sequence[EpisodeResult]) -> list[str]:
     return list(dict.fromkeys(r.policy for r in results))
 
 
 def plot_metrics(results: Sequence[EpisodeResult], path: str | os.PathLike[str]) -> Path:
     """Bars (mean ± std) with every episode's value as a dot, one panel per metric."""
-    plt = _pyplot()
     policies = _policies(results)
-    fig, axes = plt.subplots(2, 4, figsize=(16, 7), constrained_layout=True)
+    fig = new_figure(EvaluationError, "plots", figsize=(16, 7), constrained_layout=True)
+    axes = fig.subplots(2, 4)
     rng = np.random.default_rng(0)  # jitter of the dots only
     for ax, (name, title) in zip(axes.ravel(), PANELS, strict=True):
         for k, pol in enumerate(policies):
@@ -69,7 +59,6 @@ def plot_metrics(results: Sequence[EpisodeResult], path: str | os.PathLike[str])
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -89,7 +78,6 @@ def plot_trajectories(
     margin_m: float = 3.0,
 ) -> list[Path]:
     """One PNG per scenario: every policy's true trajectories over the truth occupancy."""
-    plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     policies = _policies(results)
@@ -99,7 +87,8 @@ def plot_trajectories(
         if not rs:
             continue
         lo, hi = _extent(rs, sc, margin_m)
-        fig, ax = plt.subplots(figsize=(7, 7), constrained_layout=True)
+        fig = new_figure(EvaluationError, "plots", figsize=(7, 7), constrained_layout=True)
+        ax = fig.subplots()
         _draw_truth(ax, truth, lo, hi)
         for k, pol in enumerate(policies):
             for j, r in enumerate(x for x in rs if x.policy == pol):
@@ -120,7 +109,6 @@ def plot_trajectories(
         ax.legend(loc="best", fontsize=8)
         path = out / f"trajectories_{sc.id}.png"
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         paths.append(path)
     return paths
 

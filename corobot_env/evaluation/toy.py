@@ -1,14 +1,17 @@
 """A tiny Corobot world for tests and examples: the env's pure models on a handful of points.
 
 :class:`ToyEnv` speaks the observation, action and ``info`` of ``Corobot-RHC-v0`` (truth pose,
-collision, success) but is built from a few obstacle points in memory: the truth is an
-:class:`~corobot_env.envs.grid.OccupancyGrid2D` of them, the scan comes from
+collision, success) but is built from a few obstacle points in memory, with the env's own
+pieces: the truth is an :class:`~corobot_env.worlds.grid.OccupancyGrid2D` of them, the spaces
+are :func:`~corobot_env.envs.observation.observation_space` and the observation
+:func:`~corobot_env.envs.observation.build_observation`, the scan comes from
 :func:`~corobot_env.envs.lidar.cast_scan`, the motion from
 :func:`~corobot_env.envs.kinematics.diff_drive_step` after
-:func:`~corobot_env.envs.kinematics.apply_wheel_limits`, a collision is any occupied cell within
-the footprint rectangle (:class:`~corobot_env.evaluation.clearance.TruthClearance`), and the
-fused state is the truth. Like stable-baselines3's identity envs, it exists so the evaluation
-loop and the baselines can be tested in milliseconds.
+:func:`~corobot_env.envs.kinematics.apply_wheel_limits`, a collision is the env's footprint
+test (:func:`~corobot_env.envs.contacts.footprint_collides`), and the fused state is the
+truth (no sensor noise, no EKF: that is what makes it a toy). Like stable-baselines3's
+identity envs, it exists so the evaluation loop and the baselines can be tested in
+milliseconds.
 
 >>> env = ToyEnv(wall((3.0, -2.0), (3.0, 2.0)), start=(0.0, 0.0, 0.0), goal=(6.0, 0.0))
 >>> obs, info = env.reset(seed=0)
@@ -26,8 +29,7 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.core.rotations import wrap_angle
-from corobot_env.envs.grid import OccupancyGrid2D
+from corobot_env.envs.contacts import footprint_collides
 from corobot_env.envs.kinematics import (
     DiffDriveParams,
     action_to_wheel_speeds,
@@ -36,8 +38,9 @@ from corobot_env.envs.kinematics import (
     diff_drive_step,
 )
 from corobot_env.envs.lidar import LidarParams, beam_angles, cast_scan
-from corobot_env.evaluation.clearance import TruthClearance
+from corobot_env.envs.observation import build_observation, observation_bounds, observation_space
 from corobot_env.evaluation.errors import EvaluationError
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -55,10 +58,6 @@ class ToyWorld:
 
         pts = np.column_stack([self.points_ne, np.zeros(len(self.points_ne))])
         return PointClearanceMap(pts, isolevel=0.5 * self.truth.resolution_m, planar=True)
-
-
-def _f32(*values: float) -> npt.NDArray[np.float32]:
-    return np.array(values, dtype=np.float32)
 
 
 def wall(a: tuple[float, float], b: tuple[float, float], spacing: float = 0.05) -> FloatArray:
@@ -105,22 +104,14 @@ class ToyEnv(gym.Env[dict[str, npt.NDArray[np.float32]], npt.NDArray[np.float32]
         self.lidar = lidar if lidar is not None else LidarParams()
         grid = OccupancyGrid2D.from_points(pts, resolution_m, margin_m=35.0)
         self.world = ToyWorld(grid, pts)
-        self.clearance = TruthClearance(grid, self.drive.length_m, self.drive.width_m)
         self.control_period_s = float(control_period_s)
         self.max_steps, self.goal_tolerance_m = int(max_episode_steps), float(goal_tolerance_m)
         self.default_start, self.default_goal = tuple(start), tuple(goal)
-        n = self.lidar.n_beams
-        box = gym.spaces.Box
-        self.observation_space: gym.spaces.Dict = gym.spaces.Dict(  # type: ignore[assignment]
-            {
-                "scan": box(0.0, self.lidar.range_max_m, (n,), np.float32),
-                "scan_valid": box(0.0, 1.0, (n,), np.float32),
-                "pose": box(_f32(-5e3, -5e3, -np.pi), _f32(5e3, 5e3, np.pi), (3,), np.float32),
-                "velocity": box(-10.0, 10.0, (2,), np.float32),
-                "goal": box(_f32(0.0, -np.pi), _f32(1e4, np.pi), (2,), np.float32),
-            }
+        self.observation_space: gym.spaces.Dict = observation_space(  # type: ignore[assignment]
+            self.drive, self.lidar
         )
-        self.action_space = box(-1.0, 1.0, (2,), np.float32)
+        self._bounds = observation_bounds(self.observation_space)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.beam_angles_rad = beam_angles(self.lidar)
         self.pose = np.array(self.default_start, dtype=np.float64)
         self.goal_ne = np.array(self.default_goal, dtype=np.float64)
@@ -152,7 +143,7 @@ class ToyEnv(gym.Env[dict[str, npt.NDArray[np.float32]], npt.NDArray[np.float32]
         self.wheels = apply_wheel_limits(cmd, self.wheels, dt, self.drive)
         self.pose = diff_drive_step(self.pose, self.wheels[0], self.wheels[1], dt, self.drive)
         self.steps += 1
-        collided = bool(self.clearance.footprint_clearance(self.pose[None, :])[0] <= 0.0)
+        collided = bool(footprint_collides(self.world.truth, self.pose, self.drive))
         success = not collided and self._to_goal() <= self.goal_tolerance_m
         info = self._info(collided)
         info["is_success"] = success
@@ -166,15 +157,8 @@ class ToyEnv(gym.Env[dict[str, npt.NDArray[np.float32]], npt.NDArray[np.float32]
     def _obs(self) -> dict[str, npt.NDArray[np.float32]]:
         scan, valid = cast_scan(self.world.truth, self.pose, self.lidar, self.np_random)
         v, w = body_twist(self.wheels[0], self.wheels[1], self.drive)
-        d = self.goal_ne - self.pose[:2]
-        bearing = float(wrap_angle(math.atan2(d[1], d[0]) - self.pose[2]))
-        return {
-            "scan": scan.astype(np.float32),
-            "scan_valid": valid.astype(np.float32),
-            "pose": self.pose.astype(np.float32),
-            "velocity": np.array([v, w], dtype=np.float32),
-            "goal": np.array([self._to_goal(), bearing], dtype=np.float32),
-        }
+        state = np.array([*self.pose, v, w])
+        return build_observation(state, self.goal_ne, scan, valid, self._bounds)
 
     def _info(self, collided: bool) -> dict[str, Any]:
         return {

@@ -7,9 +7,9 @@ imported on first use, so ``import corobot_env.fusion`` stays cheap.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from typing import TYPE_CHECKING
 
+from corobot_env.core.lazy import lazy_exports
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.types import (
@@ -23,19 +23,12 @@ from corobot_env.fusion.types import (
     Trajectory,
 )
 
-_LAZY = {
-    "read_log": "corobot_env.fusion.read",
-    "fuse": "corobot_env.fusion.pipeline",
-    "register": "corobot_env.fusion.pipeline",
-    "SensorRig": "corobot_env.fusion.rig",
-}
+if TYPE_CHECKING:
+    from corobot_env.fusion.pipeline import fuse, register
+    from corobot_env.fusion.read import read_log
+    from corobot_env.fusion.rig import SensorRig
 
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'corobot_env.fusion' has no attribute {name!r}")
-
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "Attitude",

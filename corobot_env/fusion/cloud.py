@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from corobot_env.core.files import atomic_write
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.types import F64, I64, Bool, Trajectory
 
@@ -100,15 +100,11 @@ class PointCloud:
             "synthetic": np.str_(json.dumps(list(self.synthetic))),
         }
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp.npz", dir=path.parent)
-        os.close(fd)
-        try:
-            np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-            os.chmod(tmp, 0o666 & ~_current_umask())  # mkstemp makes 0600; honour the umask
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        atomic_write(
+            path,
+            lambda tmp: np.savez_compressed(tmp, **arrays),  # type: ignore[arg-type]
+            suffix=".tmp.npz",
+        )
         return path
 
     @classmethod
@@ -150,12 +146,6 @@ class PointCloud:
             source=str(data["source"]),
             synthetic=synthetic,
         )
-
-
-def _current_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 _KEYS = (

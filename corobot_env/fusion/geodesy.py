@@ -2,7 +2,7 @@
 
 All functions are vectorised over leading axes, work in float64, take degrees and metres at
 the edges (as logs give them) and never modify their inputs. The thesis's own permutation for
-``R_E^G`` yields a left-handed frame (THESIS.md explains); the standard matrix is used and
+``R_E^G`` yields a left-handed frame (Singh 2015 explains); the standard matrix is used and
 cross-checked against ``pymap3d`` in the tests.
 
 >>> import numpy as np

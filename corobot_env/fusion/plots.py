@@ -14,25 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.core.figures import new_figure
 from corobot_env.core.timebase import ns_to_seconds
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.errors import LogError
 
 #: At most this many points are drawn in the top view (a seeded random subset).
 MAX_PLOT_POINTS = 300_000
-
-
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise LogError(
-            "plotting needs matplotlib: pip install 'corobot-env[viz]' (the viz extra)"
-        ) from exc
-    return plt
 
 
 def plot_fusion(cloud: PointCloud, path: str | os.PathLike[str], *, title: str = "") -> Path:
@@ -46,9 +34,8 @@ def plot_fusion(cloud: PointCloud, path: str | os.PathLike[str], *, title: str =
     Returns:
         The path written.
     """
-    plt = _pyplot()
     traj = cloud.trajectory
-    fig = plt.figure(figsize=(14, 8), constrained_layout=True)
+    fig = new_figure(LogError, "plots", figsize=(14, 8), constrained_layout=True)
     grid = fig.add_gridspec(3, 2, width_ratios=[1.3, 1.0])
     top = fig.add_subplot(grid[:, 0])
     _top_view(top, cloud)
@@ -76,8 +63,6 @@ def plot_fusion(cloud: PointCloud, path: str | os.PathLike[str], *, title: str =
         fig.savefig(out, dpi=110)
     except OSError as exc:
         raise LogError(f"{out}: cannot write the plot ({exc})") from exc
-    finally:
-        plt.close(fig)
     return out
 
 

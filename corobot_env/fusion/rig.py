@@ -1,9 +1,9 @@
 # ruff: noqa: N802, N815  (thesis notation: r_S^B, R_B^S, … keep their capitals)
 """The sensor rig: lever arms and mounting angles of the thesis (ch. 3.2–3.5), as data.
 
-Frames (THESIS.md): **B** body (CM origin, FRD), **S** sensor box (axes like B, origin at the
-box), **L** LIDAR, **INS**, **GA** GPS antenna, each fixed to S. A mounting matrix has the form
-of :func:`~corobot_env.core.rotations.dcm_from_euler` in its own angles: ``R_B^S =
+Frames (Singh 2015, ch. 3): **B** body (CM origin, FRD), **S** sensor box (axes like B, origin
+at the box), **L** LIDAR, **INS**, **GA** GPS antenna, each fixed to S. A mounting matrix has the
+form of :func:`~corobot_env.core.rotations.dcm_from_euler` in its own angles: ``R_B^S =
 dcm_from_euler(*rpy_B_S)`` maps body components into sensor-box components, so the angles are
 the roll, pitch and yaw of S relative to B (3-2-1, FRD, clockwise yaw). Likewise ``R_S^L``,
 ``R_S^INS`` and ``R_S^GA``. The transposes (``R_S^B``, ``R_L^S``, ``R_INS^S``) are properties.

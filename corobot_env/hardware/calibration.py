@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from corobot_env.core.errors import CorobotError
+from corobot_env.core.records import check_keys, lists_to_tuples
 from corobot_env.hardware.errors import HardwareError
 from corobot_env.hardware.safety import SafetyLimits
 
@@ -150,10 +152,7 @@ class RobotConfig:
     def from_toml(cls, path: str | Path, *, other_tables: tuple[str, ...] = ()) -> RobotConfig:
         """Read a robot file; unknown keys raise :class:`HardwareError` naming the file."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise HardwareError(f"{path}: cannot read robot calibration: {exc}") from exc
+        data = read_robot_toml(path)
         try:
             return cls.from_dict(data, other_tables=other_tables)
         except HardwareError as exc:
@@ -169,7 +168,7 @@ class RobotConfig:
         if unknown:
             raise HardwareError(f"unknown robot calibration keys {unknown}; known: {sorted(known)}")
         parts = {"encoders": EncoderCalibration, "motors": MotorCalibration, "safety": SafetyLimits}
-        kwargs: dict[str, Any] = {k: _build(t, data.get(k, {}), k) for k, t in parts.items()}
+        kwargs: dict[str, Any] = {k: build_table(t, data.get(k, {}), k) for k, t in parts.items()}
         ages = dict(DEFAULT_MAX_AGE_S)
         table = data.get("max_age_s", {})
         if not isinstance(table, Mapping):
@@ -178,14 +177,52 @@ class RobotConfig:
         return cls(name=str(data.get("name", "corobot")), max_age_s=ages, **kwargs)
 
 
-def _build(kind: type, table: Any, section: str) -> Any:
+_UNKNOWN = "unknown keys {unknown} in [{where}]; known: {known}"
+
+
+def read_robot_toml(path: Path) -> dict[str, Any]:
+    """The parsed ``ROBOT.toml`` at ``path``; :class:`HardwareError` naming it if unreadable."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise HardwareError(f"{path}: cannot read the robot file: {exc}") from exc
+
+
+def build_table(kind: type, table: Any, section: str) -> Any:
+    """``kind(**table)`` for the TOML table ``[section]``: keys, simple types and values checked.
+
+    Unknown keys, a value of the wrong simple type (``str``, ``int``, ``float``, ``bool``) and a
+    value ``kind`` refuses all raise :class:`HardwareError` naming the table; lists become
+    tuples.
+    """
     if not isinstance(table, Mapping):
         raise HardwareError(f"[{section}] must be a table")
-    names = {f.name for f in dataclasses.fields(kind)}
-    unknown = sorted(set(table) - names)
-    if unknown:
-        raise HardwareError(f"unknown keys {unknown} in [{section}]; known: {sorted(names)}")
+    check_keys(
+        kind, table, HardwareError, section, "unknown keys {unknown} in [{where}]; known: {known}"
+    )
+    kwargs = lists_to_tuples(table)
+    types = {f.name: str(f.type) for f in dataclasses.fields(kind)}
+    for key, value in kwargs.items():
+        expected = _SIMPLE_TYPES.get(types[key])
+        if expected is not None and not _is(value, expected):
+            raise HardwareError(f"[{section}] {key} must be a {types[key]}, got {value!r}")
     try:
-        return kind(**table)
-    except TypeError as exc:
+        return kind(**kwargs)
+    except HardwareError:
+        raise
+    except (TypeError, ValueError, CorobotError) as exc:
         raise HardwareError(f"[{section}]: {exc}") from exc
+
+
+_SIMPLE_TYPES: dict[str, tuple[type, ...]] = {
+    "str": (str,),
+    "int": (int,),
+    "float": (int, float),
+    "bool": (bool,),
+}
+
+
+def _is(value: Any, expected: tuple[type, ...]) -> bool:
+    if isinstance(value, bool):
+        return bool in expected
+    return isinstance(value, expected)

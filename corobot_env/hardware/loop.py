@@ -14,7 +14,8 @@ answering leaves the motors at zero ``watchdog_s`` (0.5 s) after its last action
 
 Time comes from one injected clock: the host's monotonic clock on the robot, a
 :class:`~corobot_env.hardware.clock.ManualClock` in tests (then ``sleep`` advances it, so a run
-is exact and instant), or a :class:`ScaledClock` that runs emulated time faster than real time.
+is exact and instant), or a :class:`~corobot_env.hardware.clock.ScaledClock` that runs emulated
+time faster than real time.
 """
 
 from __future__ import annotations
@@ -23,8 +24,7 @@ import contextlib
 import math
 import signal
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import FrameType
 from typing import Any
@@ -32,73 +32,9 @@ from typing import Any
 from corobot_env.baselines.policy import Policy, PolicyContext
 from corobot_env.core.errors import CorobotError
 from corobot_env.core.timebase import NS_PER_S
-from corobot_env.hardware.clock import Clock, default_clock
+from corobot_env.hardware.clock import Clock, default_clock, real_seconds
 from corobot_env.hardware.errors import HardwareError
 from corobot_env.hardware.robot_config import RobotFile
-
-
-class ScaledClock:
-    """Monotonic time running ``speed`` times faster than real time (emulation only).
-
-    ``now_ns`` starts at the host's monotonic time; ``sleep(s)`` sleeps ``s / speed`` real
-    seconds. Every device, emulator and the loop must share it. With ``pause_for_policy``
-    the loop stops the clock while the policy computes (:meth:`hold`), as the env does: at a
-    speed-up the policy's real computing time would otherwise count ``speed`` times over.
-
-    Args:
-        speed: clock seconds per real second (> 0).
-        pause_for_policy: let :meth:`hold` stop the clock (default: when ``speed != 1``).
-    """
-
-    def __init__(self, speed: float = 1.0, *, pause_for_policy: bool | None = None) -> None:
-        if not (math.isfinite(speed) and speed > 0):
-            raise HardwareError(f"ScaledClock speed must be > 0, got {speed!r}")
-        self.speed = float(speed)
-        self.pause_for_policy = speed != 1.0 if pause_for_policy is None else pause_for_policy
-        m0 = time.monotonic_ns()
-        self._state: tuple[int, int, int | None] = (m0, m0, None)  # base, m0, frozen at
-        self._last = m0
-        self._lock = threading.Lock()
-
-    def now_ns(self) -> int:
-        """Clock time, ns: constant while held, never decreasing.
-
-        One lock orders readers and :meth:`hold`, so no reader sees the clock past a hold it
-        raced with (``SafeMotors`` and the drivers assume a monotonic clock).
-        """
-        with self._lock:
-            base, m0, frozen = self._state
-            if frozen is not None:
-                return frozen
-            t = max(base + round((time.monotonic_ns() - m0) * self.speed), self._last)
-            self._last = t
-            return t
-
-    def sleep(self, seconds: float) -> None:
-        """Wait ``seconds`` of clock time (``seconds / speed`` real)."""
-        if seconds > 0:
-            time.sleep(seconds / self.speed)
-
-    @contextlib.contextmanager
-    def hold(self) -> Iterator[None]:
-        """Stop the clock for the block (if ``pause_for_policy``); it resumes where it stood."""
-        if not self.pause_for_policy:
-            yield
-            return
-        frozen = self.now_ns()
-        with self._lock:
-            frozen = max(frozen, self._last)
-            self._state = (frozen, 0, frozen)
-        try:
-            yield
-        finally:
-            with self._lock:
-                self._state = (frozen, time.monotonic_ns(), None)
-
-
-def real_seconds(clock: Clock, seconds: float) -> float:
-    """Real time that ``seconds`` of ``clock`` take (a :class:`ScaledClock` runs faster)."""
-    return seconds / getattr(clock, "speed", 1.0)
 
 
 class ReaderThread:

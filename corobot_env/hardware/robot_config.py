@@ -29,7 +29,6 @@ The shipped files are ``corobot_env/data/robots/emulated.toml`` (all devices emu
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -41,13 +40,8 @@ from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.envs.lidar import LidarParams
 from corobot_env.fusion.estimator import EstimatorParams
 from corobot_env.fusion.rig import SensorRig
-from corobot_env.hardware.calibration import RobotConfig
+from corobot_env.hardware.calibration import RobotConfig, build_table, read_robot_toml
 from corobot_env.hardware.errors import HardwareError
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
 
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "data" / "robots"
 CALIBRATION_TABLES = ("encoders", "motors", "safety", "max_age_s")
@@ -311,10 +305,7 @@ def load_robot(path: str | Path) -> RobotFile:
     p = Path(path)
     if not p.exists() and (ROBOTS_DIR / f"{path}.toml").is_file():
         p = ROBOTS_DIR / f"{path}.toml"
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise HardwareError(f"{p}: cannot read the robot file: {exc}") from exc
+    data = read_robot_toml(p)
     try:
         return robot_from_dict(data, source=str(p))
     except CorobotError as exc:
@@ -328,11 +319,11 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "") -> RobotFile:
         raise HardwareError(f"unknown top-level keys {unknown}; known: {sorted(TOP_LEVEL)}")
     calibration = RobotConfig.from_dict({k: data[k] for k in (*CALIBRATION_TABLES, "name")
                                          if k in data})  # fmt: skip
-    drive = _build(DiffDriveParams, data.get("drive", {}), "drive")
+    drive = build_table(DiffDriveParams, data.get("drive", {}), "drive")
     estimator_table = {"track_m": drive.effective_track_m, **_table(data, "estimator")}
     origin = data.get("origin")
     devices = _devices(data.get("devices", {}))
-    control = _build(ControlConfig, data.get("control", {}), "control")
+    control = build_table(ControlConfig, data.get("control", {}), "control")
     if control.gps_source == "gps" and devices.gps is None:
         raise HardwareError(
             "[control] gps_source = 'gps' needs [devices.gps] (or use 'ins'/'none')"
@@ -344,12 +335,12 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "") -> RobotFile:
         calibration=calibration,
         rig=_rig(data.get("rig", "thesis")),
         drive=drive,
-        lidar=_build(ObservationLidar, data.get("lidar", {}), "lidar"),
+        lidar=build_table(ObservationLidar, data.get("lidar", {}), "lidar"),
         control=control,
-        fusion=_build(FusionConfig, data.get("fusion", {}), "fusion"),
-        estimator=_build(EstimatorParams, estimator_table, "estimator"),
-        origin=None if origin is None else _build(Origin, origin, "origin"),
-        emulation=_build(EmulationConfig, data.get("emulation", {}), "emulation"),
+        fusion=build_table(FusionConfig, data.get("fusion", {}), "fusion"),
+        estimator=build_table(EstimatorParams, estimator_table, "estimator"),
+        origin=None if origin is None else build_table(Origin, origin, "origin"),
+        emulation=build_table(EmulationConfig, data.get("emulation", {}), "emulation"),
         source=source,
     )
 
@@ -364,7 +355,7 @@ def _devices(table: Any) -> Devices:
         raise HardwareError(f"unknown devices {unknown}; known: {sorted(kinds)}")
     if "lidar" not in table:
         raise HardwareError("[devices.lidar] is required (url of the UTM-30LX)")
-    built = {k: _build(kinds[k], v, f"devices.{k}") for k, v in table.items()}
+    built = {k: build_table(kinds[k], v, f"devices.{k}") for k, v in table.items()}
     if "ins" not in built:
         raise HardwareError("[devices.ins] is required (url of the 3DM-GX3-45): the heading comes "
                             "from the INS")  # fmt: skip
@@ -388,41 +379,6 @@ def _table(data: Mapping[str, Any], name: str) -> dict[str, Any]:
     if not isinstance(table, Mapping):
         raise HardwareError(f"[{name}] must be a table")
     return dict(table)
-
-
-def _build(kind: type, table: Any, section: str) -> Any:
-    if not isinstance(table, Mapping):
-        raise HardwareError(f"[{section}] must be a table")
-    names = {f.name for f in dataclasses.fields(kind)}
-    unknown = sorted(set(table) - names)
-    if unknown:
-        raise HardwareError(f"unknown keys {unknown} in [{section}]; known: {sorted(names)}")
-    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
-    types = {f.name: str(f.type) for f in dataclasses.fields(kind)}
-    for key, value in kwargs.items():
-        expected = _SIMPLE_TYPES.get(types[key])
-        if expected is not None and not _is(value, expected):
-            raise HardwareError(f"[{section}] {key} must be a {types[key]}, got {value!r}")
-    try:
-        return kind(**kwargs)
-    except HardwareError:
-        raise
-    except (TypeError, ValueError, CorobotError) as exc:
-        raise HardwareError(f"[{section}]: {exc}") from exc
-
-
-_SIMPLE_TYPES: dict[str, tuple[type, ...]] = {
-    "str": (str,),
-    "int": (int,),
-    "float": (int, float),
-    "bool": (bool,),
-}
-
-
-def _is(value: Any, expected: tuple[type, ...]) -> bool:
-    if isinstance(value, bool):
-        return bool in expected
-    return isinstance(value, expected)
 
 
 def _pair(value: Any, what: str) -> tuple[int, int]:

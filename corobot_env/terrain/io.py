@@ -15,18 +15,20 @@ import dataclasses
 import io
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from corobot_env.core.files import atomic_write
 from corobot_env.terrain.errors import TerrainError
 from corobot_env.terrain.field import DistanceField
 from corobot_env.terrain.lattice import DenseGrid
 from corobot_env.terrain.params import TerrainParams
-from corobot_env.terrain.terrain import ImplicitTerrain
+
+if TYPE_CHECKING:
+    from corobot_env.terrain.terrain import ImplicitTerrain
 
 TERRAIN_SCHEMA = 1
 
@@ -60,18 +62,11 @@ def save_terrain(terrain: ImplicitTerrain, path: str | os.PathLike[str]) -> Path
         if level < terrain.tree.depth:
             arrays[f"tree_split_{level}"] = terrain.tree.split_array(level)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp.npz", dir=path.parent)
-    os.close(fd)
-    try:
-        _write_npz(tmp, arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_write(path, lambda tmp: _write_npz(tmp, arrays), suffix=".tmp.npz")
     return path
 
 
-def _write_npz(path: str, arrays: dict[str, Any]) -> None:
+def _write_npz(path: Path, arrays: dict[str, Any]) -> None:
     """An ``.npz`` NumPy reads: tree tables deflated (fast level 1), the rest stored."""
     with zipfile.ZipFile(path, "w", allowZip64=True) as zf:
         for name, value in arrays.items():
@@ -87,8 +82,12 @@ def _write_npz(path: str, arrays: dict[str, Any]) -> None:
             )
 
 
-def load_terrain(path: str | os.PathLike[str]) -> ImplicitTerrain:
-    """Read a map written by :func:`save_terrain`; :class:`TerrainError` if it is not one."""
+def load_terrain(path: str | os.PathLike[str], cls: type[ImplicitTerrain]) -> ImplicitTerrain:
+    """Read a map written by :func:`save_terrain` into a new ``cls``; :class:`TerrainError` if not.
+
+    ``cls`` is :class:`~corobot_env.terrain.terrain.ImplicitTerrain` (or a subclass): it is
+    passed in because this module is the file format, below the class that uses it.
+    """
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -99,15 +98,15 @@ def load_terrain(path: str | os.PathLike[str]) -> ImplicitTerrain:
     if schema != TERRAIN_SCHEMA:
         raise TerrainError(f"{path}: terrain schema {schema}, this version reads {TERRAIN_SCHEMA}")
     try:
-        return _restore(data)
+        return _restore(data, cls)
     except (KeyError, TypeError, ValueError) as exc:
         raise TerrainError(f"{path}: incomplete or corrupt terrain map ({exc})") from exc
 
 
-def _restore(data: dict[str, Any]) -> ImplicitTerrain:
+def _restore(data: dict[str, Any], cls: type[ImplicitTerrain]) -> ImplicitTerrain:
     raw = json.loads(str(data["params"]))
     raw["height_band"] = tuple(raw["height_band"])
-    terrain = ImplicitTerrain(TerrainParams(**raw), bool(data["planar"]), float(data["z_ref"]))
+    terrain = cls(TerrainParams(**raw), bool(data["planar"]), float(data["z_ref"]))
     lo, hi = (float(v) for v in data["origin_z_range"])
     terrain.origin_z_range = (lo, hi)
     terrain.counts = {k: int(v) for k, v in json.loads(str(data["counts"])).items()}

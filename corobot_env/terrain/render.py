@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from corobot_env.core.figures import new_figure
 from corobot_env.terrain.carving import FREE, OCCUPIED, occupancy_from_counts
 from corobot_env.terrain.errors import TerrainError
 
@@ -49,16 +50,11 @@ def write_top_view(
     terrain: ImplicitTerrain, path: str | os.PathLike[str], isolevel: float | None = None
 ) -> Path:
     """Write the top view at ``isolevel`` (m; the map's own by default) to a PNG file."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - matplotlib is in the dev extra
-        raise TerrainError("PNG views need matplotlib: pip install 'corobot-env[viz]'") from exc
     iso = terrain.isolevel if isolevel is None else float(isolevel)
     rgb, extent = top_view_rgb(terrain, iso)
-    fig, ax = plt.subplots(figsize=(9, 9 * rgb.shape[0] / max(rgb.shape[1], 1) + 0.6))
+    height = 9 * rgb.shape[0] / max(rgb.shape[1], 1) + 0.6
+    fig = new_figure(TerrainError, "PNG views", figsize=(9, height))
+    ax = fig.subplots()
     ax.imshow(rgb, origin="lower", extent=extent, interpolation="nearest")
     ax.set_xlabel("East (m)")
     ax.set_ylabel("North (m)")
@@ -66,5 +62,4 @@ def write_top_view(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=150, bbox_inches="tight")
-    plt.close(fig)
     return path

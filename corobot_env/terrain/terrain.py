@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,7 +34,9 @@ from corobot_env.terrain.inputs import (
     reference_z,
     validate,
 )
+from corobot_env.terrain.io import load_terrain, save_terrain
 from corobot_env.terrain.lattice import GIB, DenseGrid, cell_index, check_memory
+from corobot_env.terrain.mesh import export_mesh, terrain_mesh
 from corobot_env.terrain.params import TerrainParams
 from corobot_env.terrain.tree import OccupancyTree
 
@@ -354,28 +357,20 @@ class ImplicitTerrain:
 
     def mesh(self, isolevel: float | None = None) -> Any:
         """The isosurface as a ``trimesh.Trimesh`` (NED m); see :mod:`.mesh`."""
-        from corobot_env.terrain.mesh import terrain_mesh
-
         return terrain_mesh(self, self.isolevel if isolevel is None else isolevel)
 
     def export_mesh(self, path: str | os.PathLike[str], isolevel: float | None = None) -> Any:
         """Write the isosurface to ``.ply``, ``.obj`` or ``.glb``; returns the mesh."""
-        from corobot_env.terrain.mesh import export_mesh
-
         return export_mesh(self.mesh(isolevel), path)
 
-    def save(self, path: str | os.PathLike[str]) -> Any:
+    def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the whole map to a versioned ``.npz`` (see :mod:`.io`); returns the path."""
-        from corobot_env.terrain.io import save_terrain
-
         return save_terrain(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> ImplicitTerrain:
         """Read a map written by :meth:`save`."""
-        from corobot_env.terrain.io import load_terrain
-
-        return load_terrain(path)
+        return load_terrain(path, cls)
 
 
 class _Carver(threading.Thread):

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.core import robot
 from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.worlds import search
 from corobot_env.worlds.errors import WorldError
@@ -77,12 +78,8 @@ def hard_max_shortest_m() -> float:
     The registered ``Corobot-RHC-v0`` ends an episode after ``MAX_EPISODE_STEPS`` control
     periods; a scenario an ideal robot cannot finish in time measures nothing.
     """
-    from corobot_env import MAX_EPISODE_STEPS
-    from corobot_env.envs.corobot_rhc import EnvConfig
-    from corobot_env.envs.kinematics import DiffDriveParams
-
-    limit_s = MAX_EPISODE_STEPS * EnvConfig().control_period_s
-    return round(HARD_TIME_SHARE * DiffDriveParams().max_speed_mps * limit_s, 4)
+    limit_s = robot.MAX_EPISODE_STEPS * robot.CONTROL_PERIOD_S
+    return round(HARD_TIME_SHARE * robot.MAX_WHEEL_SPEED_MPS * limit_s, 4)
 
 
 def inflation_m() -> float:

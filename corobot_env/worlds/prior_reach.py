@@ -19,12 +19,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from corobot_env.worlds import search
+
+if TYPE_CHECKING:
+    from corobot_env.terrain.terrain import ImplicitTerrain
+    from corobot_env.worlds.world import World
 
 F64 = npt.NDArray[np.float64]
 #: Cell size of the prior-map lattice, m.
@@ -52,16 +56,16 @@ class PriorGrid:
     _memo: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def of(cls, world: Any, resolution_m: float = PRIOR_RES_M) -> PriorGrid:
+    def of(cls, world: World, resolution_m: float = PRIOR_RES_M) -> PriorGrid:
         """The grid of ``world`` (memoised on it; builds or loads the prior map on first use)."""
-        key = f"prior_grid:{resolution_m!r}"
-        if key not in world._memo:
-            world._memo[key] = cls.build(world, world.prior(), resolution_m)
-        grid: PriorGrid = world._memo[key]
-        return grid
+        return world.memoised(
+            f"prior_grid:{resolution_m!r}", lambda: cls.build(world, world.prior(), resolution_m)
+        )
 
     @classmethod
-    def build(cls, world: Any, prior: Any, resolution_m: float = PRIOR_RES_M) -> PriorGrid:
+    def build(
+        cls, world: World, prior: ImplicitTerrain, resolution_m: float = PRIOR_RES_M
+    ) -> PriorGrid:
         """Sample ``prior.distance`` (m) over the world's extent at ``resolution_m`` cells."""
         (n0, n1), (e0, e1) = world.truth.extent_ne
         lo = np.floor(np.array([n0, e0]) / resolution_m) * resolution_m

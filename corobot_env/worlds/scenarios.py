@@ -29,6 +29,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from corobot_env.core.margins import SAFETY_DISTANCE_M
+from corobot_env.core.robot import footprint_radius_m
 from corobot_env.worlds.errors import WorldError
 
 SUITE_KEYS = frozenset(
@@ -227,10 +229,7 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
 
 def required_margin_m() -> float:
     """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use."""
-    from corobot_env.core.margins import SAFETY_DISTANCE_M
-    from corobot_env.envs.kinematics import DiffDriveParams
-
-    return round(DiffDriveParams().footprint_radius_m + SAFETY_DISTANCE_M, 4)
+    return round(footprint_radius_m() + SAFETY_DISTANCE_M, 4)
 
 
 def _margins(data: dict[str, Any], where: str) -> tuple[float, float | None]:

@@ -14,16 +14,23 @@ import json
 import math
 import os
 import zipfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.worlds import search
 from corobot_env.worlds.errors import WorldError
+from corobot_env.worlds.grid import OccupancyGrid2D
+from corobot_env.worlds.sources import load_prior
+
+if TYPE_CHECKING:
+    from corobot_env.terrain.terrain import ImplicitTerrain
+
+_T = TypeVar("_T")
 
 F64 = npt.NDArray[np.float64]
 Bool2 = npt.NDArray[np.bool_]
@@ -82,7 +89,7 @@ class World:
     """The truth a world simulates, on one N-E grid (see :mod:`corobot_env.worlds.truth`).
 
     Attributes:
-        truth: the :class:`~corobot_env.envs.grid.OccupancyGrid2D` of the raw returns
+        truth: the :class:`~corobot_env.worlds.grid.OccupancyGrid2D` of the raw returns
             (``occupied``), the space observed free by ray carving (``known_free``) and the
             distance field the LIDAR model and the contacts read.
         clearance_sq: (H, W) uint16 squared distance, in cells², from each cell centre to the
@@ -123,28 +130,33 @@ class World:
         sq = self.clearance_sq[np.clip(ij[..., 0], 0, h - 1), np.clip(ij[..., 1], 0, w - 1)]
         return np.where(inside, np.sqrt(sq.astype(np.float64)), 0.0) * self.resolution_m
 
+    def memoised(self, key: str, build: Callable[[], _T]) -> _T:
+        """``build()`` the first time ``key`` is asked for on this world, then the same object.
+
+        Derived tables (traversability, components, the prior map and grids sampled from it)
+        live here; they are not pickled, so a world sent to a worker rebuilds them there.
+        """
+        if key not in self._memo:
+            self._memo[key] = build()
+        value: _T = self._memo[key]
+        return value
+
     def traversable(self, inflation_m: float) -> Bool2:
         """(H, W) cells at least ``inflation_m`` (m) from every occupied or unobserved cell."""
-        key = f"trav:{inflation_m!r}"
-        if key not in self._memo:
-            need = (inflation_m / self.resolution_m) ** 2
-            self._memo[key] = (self.clearance_sq >= need) & self.free
-        return self._memo[key]
+        need = (inflation_m / self.resolution_m) ** 2
+        return self.memoised(
+            f"trav:{inflation_m!r}", lambda: (self.clearance_sq >= need) & self.free
+        )
 
     def components(self, inflation_m: float) -> tuple[npt.NDArray[np.integer], int]:
         """8-connected components (labels, count) of :meth:`traversable` (memoised)."""
-        key = f"comp:{inflation_m!r}"
-        if key not in self._memo:
-            self._memo[key] = search.components(self.traversable(inflation_m))
-        return self._memo[key]
+        return self.memoised(
+            f"comp:{inflation_m!r}", lambda: search.components(self.traversable(inflation_m))
+        )
 
-    def prior(self) -> Any:
-        """The prior map (``ImplicitTerrain``) built from the same source, cached on disk."""
-        if "prior" not in self._memo:
-            from corobot_env.worlds.load import load_prior
-
-            self._memo["prior"] = load_prior(self)
-        return self._memo["prior"]
+    def prior(self) -> ImplicitTerrain:
+        """The prior map built from the same source, cached on disk (see :func:`.load_prior`)."""
+        return self.memoised("prior", lambda: load_prior(self))
 
     def __getstate__(self) -> dict[str, Any]:
         # The grid pickles without its derived tables; carry its (capped) distance field so

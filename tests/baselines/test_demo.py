@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -24,16 +22,6 @@ SUMMARY_KEYS = {
     "replan_ms_median", "replan_ms_p95", "map_insert_ms_median",
 }  # fmt: skip
 FIGURES = ("closed_loop_panels.png", "closed_loop.png")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """One world cache per test session (CI points COROBOT_CACHE_DIR at a fresh folder)."""
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    os.environ["COROBOT_CACHE_DIR"] = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    yield
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 # ------------------------------------------------------------------ configuration

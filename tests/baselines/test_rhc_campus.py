@@ -10,8 +10,6 @@ return of the log (a cKDTree on the returns, built here independently of the dem
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -24,16 +22,6 @@ from corobot_env.envs.kinematics import DiffDriveParams
 
 pytestmark = pytest.mark.slow
 FOOTPRINT_RADIUS_M = DiffDriveParams().footprint_radius_m
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """One world cache per test session (CI points COROBOT_CACHE_DIR at a fresh folder)."""
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    os.environ["COROBOT_CACHE_DIR"] = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    yield
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 @pytest.fixture(scope="module")
@@ -110,5 +98,5 @@ def test_the_thesis_loop_reaches_b_mapping_online_into_the_terrain(
     _assert_reached_clear(result, campus, returns, pose_error_m=0.35)
     s = result.summary
     assert s["online_map"] == "terrain" and s["map_insert_ms_median"] > 0.0
-    assert s["planner"]["unknown_is_free"] is False
+    assert s["planner"]["unknown_blocked"] is True
     assert s["localizer_matches"][0] >= 0.9 * s["localizer_matches"][1] > 0

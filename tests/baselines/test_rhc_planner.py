@@ -224,7 +224,7 @@ def test_occupancy_rejects_the_inside_and_optionally_the_unknown():
     assert plan.status is PlanStatus.OK and np.all(plan.points[:, 1] <= 1.0)
     blind = RHCPlanner(RHCParams(use_occupancy=False)).plan(InsideMap(), [0, 0, 0], 0.0, goal)
     assert blind.points[:, 1].max() > 1.0  # without it, it would drive inside
-    cautious = RHCPlanner(RHCParams(unknown_is_free=False))
+    cautious = RHCPlanner(RHCParams(unknown_blocked=True))
     west = cautious.plan(InsideMap(), [0, 0, 0], 0.0, [0.0, -10.0, 0.0])
     assert np.all(np.abs(west.points[:, 1]) <= 1.0)  # neither inside nor into the unknown
     # A point map cannot tell free from unknown: a cautious planner finds nothing to drive on.
@@ -260,7 +260,8 @@ def test_planar_tree_uses_the_maps_fast_2d_queries():
 
 
 def test_plans_on_the_implicit_terrain_clear_the_raw_points():
-    terrain = pytest.importorskip("corobot_env.terrain.terrain", reason="terrain not built yet")
+    from corobot_env.terrain import terrain
+
     rng = np.random.default_rng(0)
     pts = np.concatenate(
         [np.column_stack([np.full(200, 4.0), np.linspace(-5, 5, 200), np.zeros(200)]),

@@ -44,7 +44,7 @@ def _samples(plan, step=0.05):
 
 
 def test_with_unknown_free_the_plan_heads_into_unknown_space(half_seen: ScanTerrain) -> None:
-    plan = RHCPlanner(RHCParams(unknown_is_free=True)).plan(half_seen, P0, 0.0, GOAL)
+    plan = RHCPlanner(RHCParams(unknown_blocked=False)).plan(half_seen, P0, 0.0, GOAL)
     assert plan.status.moves
     state = half_seen.occupancy_state(_samples(plan))
     assert (state == Occupancy.UNKNOWN).any()  # so the next test means something
@@ -53,7 +53,7 @@ def test_with_unknown_free_the_plan_heads_into_unknown_space(half_seen: ScanTerr
 def test_with_unknown_blocked_every_planned_point_and_segment_is_observed_free(
     half_seen: ScanTerrain,
 ) -> None:
-    params = RHCParams(unknown_is_free=False)
+    params = RHCParams(unknown_blocked=True)
     plan = RHCPlanner(params).plan(half_seen, P0, 0.0, GOAL)
     assert plan.status.moves  # east of the 30° line is observed free: it goes there
     samples = _samples(plan)
@@ -65,7 +65,7 @@ def test_with_unknown_blocked_every_planned_point_and_segment_is_observed_free(
 def test_with_nothing_observed_ahead_the_planner_falls_back(half_seen: ScanTerrain) -> None:
     # Facing West (yaw −90°, the unknown side) every tree from that heading is unknown: the
     # turn-to-look headings find the observed side (status TURN), never unknown space.
-    planner = RHCPlanner(RHCParams(unknown_is_free=False, max_fallback_tries=1))
+    planner = RHCPlanner(RHCParams(unknown_blocked=True, max_fallback_tries=1))
     plan = planner.plan(half_seen, P0, -np.pi / 2, GOAL)
     assert plan.status.value == "turn"
     samples = _samples(plan)
@@ -81,7 +81,7 @@ def test_with_nothing_observed_ahead_the_planner_falls_back(half_seen: ScanTerra
 def test_the_policy_maps_into_the_terrain_and_blocks_unknown() -> None:
     policy = RHCPolicy(settings=RHCPolicyParams(online_map="terrain"))
     policy.reset(context=PolicyContext(goal_ned=(5.0, 0.0, 0.0), map_access="online"))
-    assert isinstance(policy.map, ScanTerrain) and not policy.planner.params.unknown_is_free
+    assert isinstance(policy.map, ScanTerrain) and policy.planner.params.unknown_blocked
     obs = {"scan": np.full(1081, 6.0, np.float32), "scan_valid": np.ones(1081, np.float32),
            "pose": np.zeros(3, np.float32), "velocity": np.zeros(2, np.float32),
            "goal": np.array([5.0, 0.0], np.float32)}  # fmt: skip
@@ -93,7 +93,7 @@ def test_the_policy_maps_into_the_terrain_and_blocks_unknown() -> None:
     assert ring == pytest.approx(6.0, abs=1e-3)
     points = RHCPolicy(settings=dataclasses.replace(RHCPolicyParams(), online_map="points"))
     points.reset(context=PolicyContext(map_access="online"))
-    assert points.planner.params.unknown_is_free
+    assert not points.planner.params.unknown_blocked
 
 
 def test_a_prior_map_that_knows_free_space_blocks_unknown_a_point_map_does_not(
@@ -103,11 +103,11 @@ def test_a_prior_map_that_knows_free_space_blocks_unknown_a_point_map_does_not(
 
     terrain_prior = RHCPolicy()
     terrain_prior.reset(context=PolicyContext(map_access="prior", prior_map=half_seen))
-    assert not terrain_prior.planner.params.unknown_is_free
+    assert terrain_prior.planner.params.unknown_blocked
     points = PointClearanceMap([[8.0, 0.0, 0.0]], planar=True)
     point_prior = RHCPolicy()
     point_prior.reset(context=PolicyContext(map_access="prior", prior_map=points))
-    assert point_prior.planner.params.unknown_is_free  # a point map cannot tell unseen space
+    assert not point_prior.planner.params.unknown_blocked  # a point map cannot tell unseen space
     off = RHCPolicy(settings=RHCPolicyParams(unknown_blocked=False))
     off.reset(context=PolicyContext(map_access="prior", prior_map=half_seen))
-    assert off.planner.params.unknown_is_free
+    assert not off.planner.params.unknown_blocked

@@ -22,7 +22,8 @@ def context(points, goal, access):
     if access == "prior":
         prior = PointClearanceMap(points)
     elif access == "terrain":  # the thesis's map (isosurface 0.3 m from the points) as prior
-        terrain = pytest.importorskip("corobot_env.terrain.terrain", reason="no terrain yet")
+        from corobot_env.terrain import terrain
+
         prior, access = terrain.ImplicitTerrain.build(points), "prior"
     return PolicyContext(goal_ned=(*goal, 0.0), map_access=access, prior_map=prior)
 
@@ -126,7 +127,7 @@ def test_online_terrain_map_reaches_the_goal_through_observed_space_only(world):
 
     policy.planner.plan = plan_and_check  # type: ignore[method-assign]
     result = run_loop(points, start, goal, policy, context(points, goal, "online"), t_max=120)
-    assert policy.planner.params.unknown_is_free is False
+    assert policy.planner.params.unknown_blocked is True
     assert result.reached and not result.collided
     assert result.min_clearance_m >= policy.context.footprint_radius_m + 0.1
     assert seen and all(seen)

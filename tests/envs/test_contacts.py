@@ -15,8 +15,8 @@ from corobot_env.envs.contacts import (
     footprint_corners,
     merge_cells,
 )
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.envs.kinematics import DiffDriveParams, ModelError
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 P = DiffDriveParams()
 RES = 0.05

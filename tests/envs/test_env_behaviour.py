@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import gymnasium as gym
@@ -19,16 +17,6 @@ from corobot_env.envs import EnvError
 from corobot_env.envs.rewards import TERMS, RewardWeights, total_reward
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.types import Trajectory
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """One world cache per test session (CI points COROBOT_CACHE_DIR at a fresh folder)."""
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    os.environ["COROBOT_CACHE_DIR"] = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    yield
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 def corridor_cloud(path: Path, right_m: float = 1.025, left_m: float = 3.025) -> Path:

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-from collections.abc import Iterator
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -13,16 +10,6 @@ import corobot_env  # noqa: F401
 from corobot_env.envs import rendering
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """One world cache per test session (CI points COROBOT_CACHE_DIR at a fresh folder)."""
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    os.environ["COROBOT_CACHE_DIR"] = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    yield
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 @pytest.fixture(scope="module")

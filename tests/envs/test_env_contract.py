@@ -1,11 +1,9 @@
-"""Contract tests over every registered Corobot id (STYLE.md item 12)."""
+"""Contract tests over every registered Corobot id."""
 
 from __future__ import annotations
 
-import os
 import pickle
 import warnings
-from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -16,16 +14,6 @@ import corobot_env  # noqa: F401  (registers the ids)
 
 IDS = sorted(i for i in gym.registry if i.startswith("Corobot"))
 KW = {"world": "small-test"}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """One world cache per test session (CI points COROBOT_CACHE_DIR at a fresh folder)."""
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    os.environ["COROBOT_CACHE_DIR"] = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    yield
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 def _rollout(env: gym.Env, seed: int, n: int) -> list:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import gymnasium as gym
@@ -14,16 +13,6 @@ import pytest
 import corobot_env  # noqa: F401
 
 IRSIM_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "irsim"
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """One world cache per test session (CI points COROBOT_CACHE_DIR at a fresh folder)."""
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    os.environ["COROBOT_CACHE_DIR"] = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    yield
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 @pytest.mark.slow

@@ -47,7 +47,7 @@ def test_left_wheel_faster_is_a_right_turn_and_yaw_grows() -> None:
     assert pose[2] > 0.0
     assert pose[1] > 0.0 and pose[0] > 0.0
     _, omega = body_twist(0.3, 0.1, P)
-    assert omega > 0.0  # clockwise positive (THESIS.md: do not "fix" this sign)
+    assert omega > 0.0  # clockwise positive (Singh 2015: do not "fix" this sign)
     # And the mirror image turns left.
     mirror = diff_drive_step([0.0, 0.0, 0.0], 0.1, 0.3, 0.5, P)
     np.testing.assert_allclose(mirror, pose * [1, -1, -1], atol=1e-15)

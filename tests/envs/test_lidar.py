@@ -8,7 +8,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.envs.kinematics import ModelError
 from corobot_env.envs.lidar import (
     HAVE_NUMBA,
@@ -19,6 +18,7 @@ from corobot_env.envs.lidar import (
     sensor_rays,
     step_table,
 )
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 RES = 0.05
 AT_CM = LidarParams(mount_x_m=0.0)

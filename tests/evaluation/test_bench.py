@@ -144,10 +144,10 @@ def test_policy_arg_reads_python_and_json_booleans_and_refuses_text_for_a_bool()
     from corobot_env.cli.bench import policy_kwargs
 
     for text in ("False", "false", "FALSE"):
-        kw = policy_kwargs(["dwa"], [f"dwa:unknown_is_obstacle={text}"])
-        assert kw["dwa"]["params"].unknown_is_obstacle is False
+        kw = policy_kwargs(["dwa"], [f"dwa:unknown_blocked={text}"])
+        assert kw["dwa"]["params"].unknown_blocked is False
     assert policy_kwargs(["dwa"], ["dwa:horizon_s=2"])["dwa"]["params"].horizon_s == 2
-    with pytest.raises(EvaluationError, match="unknown_is_obstacle"):
-        policy_kwargs(["dwa"], ["dwa:unknown_is_obstacle=no"])
+    with pytest.raises(EvaluationError, match="unknown_blocked"):
+        policy_kwargs(["dwa"], ["dwa:unknown_blocked=no"])
     with pytest.raises(EvaluationError, match="horizon_s"):
         policy_kwargs(["dwa"], ["dwa:horizon_s=long"])

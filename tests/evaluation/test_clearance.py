@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.evaluation.clearance import TruthClearance
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 RES = 0.05
 

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
-
-pytest.importorskip("corobot_env.envs.corobot_rhc", reason="the env module has not landed")
-
-import gymnasium as gym
 
 import corobot_env  # noqa: F401
 from corobot_env.baselines.registry import make_policy

@@ -56,9 +56,9 @@ def _episode(policy: Any) -> Any:
 
 
 POLICIES = {
-    "dwa": lambda on: DWAPolicy(DWAParams(unknown_is_obstacle=on, localize="none")),
-    "astar-pp": lambda on: AStarPPPolicy(AStarPPParams(unknown_is_obstacle=on, localize="none")),
-    "apf": lambda on: ApfPolicy(ApfParams(unknown_is_obstacle=on, localize="none")),
+    "dwa": lambda on: DWAPolicy(DWAParams(unknown_blocked=on, localize="none")),
+    "astar-pp": lambda on: AStarPPPolicy(AStarPPParams(unknown_blocked=on, localize="none")),
+    "apf": lambda on: ApfPolicy(ApfParams(unknown_blocked=on, localize="none")),
 }
 
 
@@ -78,7 +78,7 @@ def test_without_the_rule_the_straight_line_crosses_unobserved_space():
 
 def test_unknown_grid_distance_and_a_map_that_cannot_tell():
     ctx = PolicyContext(map_access="prior", prior_map=HoleyPrior(np.array([[20.0, 20.0]])))
-    field = ObstacleField(ctx, remember=False, unknown_is_obstacle=True)
+    field = ObstacleField(ctx, remember=False, unknown_blocked=True)
     field.prepare(np.zeros(2), np.array([6.0, 0.0]))
     off_m = field.unknown_offset_m  # the centre keeps unknown_clearance_m: r − 0.1 m
     assert off_m == pytest.approx(ctx.footprint_radius_m - 0.1)
@@ -89,6 +89,6 @@ def test_unknown_grid_distance_and_a_map_that_cannot_tell():
     assert d[2] == pytest.approx(2.5, abs=0.1)
     assert d[3] == pytest.approx(0.0)  # outside the grid counts as unknown
     plain = PolicyContext(map_access="prior", prior_map=PointClearanceMap([[20.0, 20.0, 0.0]]))
-    off = ObstacleField(plain, remember=False, unknown_is_obstacle=True)
+    off = ObstacleField(plain, remember=False, unknown_blocked=True)
     off.prepare(np.zeros(2), np.array([6.0, 0.0]))
     assert off.unknown is None  # occupancy_informative = False: nothing to learn

@@ -1,4 +1,4 @@
-"""Checks on the shipped real logs (issue 2, 'Real data')."""
+"""Checks on the shipped real logs."""
 
 from __future__ import annotations
 

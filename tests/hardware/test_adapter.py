@@ -17,11 +17,11 @@ from corobot_env.fusion.estimator import CorobotEkf
 from corobot_env.fusion.geodesy import geodetic_to_ned, ned_to_geodetic
 from corobot_env.fusion.rig import SensorRig
 from corobot_env.hardware.adapter import BeamMap, CorobotHardware, build_observation
-from corobot_env.hardware.clock import ManualClock
-from corobot_env.hardware.emulated_robot import EmulatedRobot
+from corobot_env.hardware.clock import ManualClock, ScaledClock
+from corobot_env.hardware.emulators.emulated_robot import EmulatedRobot
 from corobot_env.hardware.emulators.robot import EmulatedCorobot
 from corobot_env.hardware.errors import HardwareError
-from corobot_env.hardware.loop import ControlLoop, ScaledClock, open_devices
+from corobot_env.hardware.loop import ControlLoop, open_devices
 from corobot_env.hardware.mip_codec import InsAttitude
 from corobot_env.hardware.nmea_device import GpsFix
 from corobot_env.hardware.robot_config import load_robot

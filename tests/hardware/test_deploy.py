@@ -22,11 +22,11 @@ from corobot_env.cli import main
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.geodesy import ecef_to_ned, ned_to_ecef
 from corobot_env.hardware.adapter import CorobotHardware
-from corobot_env.hardware.clock import ManualClock
-from corobot_env.hardware.emulated_robot import EmulatedRobot, EmulatorFaults
+from corobot_env.hardware.clock import ManualClock, ScaledClock
+from corobot_env.hardware.emulators.emulated_robot import EmulatedRobot, EmulatorFaults
 from corobot_env.hardware.emulators.scip_device import ScipFaults
 from corobot_env.hardware.errors import HardwareError
-from corobot_env.hardware.loop import ControlLoop, ScaledClock, open_devices
+from corobot_env.hardware.loop import ControlLoop, open_devices
 from corobot_env.hardware.robot_config import load_robot, robot_from_dict
 from corobot_env.terrain import ImplicitTerrain
 from corobot_env.worlds import load_world

@@ -62,7 +62,7 @@ def test_robot_file_round_trip(tmp_path):
         ("[safety]\nmax_wheel_speed_mps = 0.5\n", "exceeds what 100 % gives"),
         ("[motors]\nacceleration = 500\n", "acceleration must be 0…100"),
         ("[max_age_s]\nscan = -1\n", "max_age_s.scan must be a positive"),
-        ("[encoders\n", "cannot read robot calibration"),
+        ("[encoders\n", "cannot read the robot file"),
     ],
 )
 def test_bad_robot_files_name_the_file_and_the_problem(tmp_path, text, message):

@@ -1,7 +1,12 @@
-"""Property tests: on arbitrary bytes the parsers raise HardwareError or nothing else."""
+"""Property tests: on arbitrary bytes the parsers raise HardwareError or nothing else, and
+what they decode is what was encoded (values, not only exception types)."""
 
 from __future__ import annotations
 
+import math
+import struct
+
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -10,13 +15,28 @@ from corobot_env.hardware import sirf
 from corobot_env.hardware.calibration import RobotConfig
 from corobot_env.hardware.encoders import EncoderCalibration, EncoderCounts, EncoderOdometer
 from corobot_env.hardware.errors import HardwareError
-from corobot_env.hardware.mip_codec import MipField, MipParser, decode_field, parse_packet
+from corobot_env.hardware.mip_codec import (
+    EULER_AHRS,
+    GPS_LLH,
+    InsAttitude,
+    InsGpsFix,
+    MipAck,
+    MipField,
+    MipParser,
+    ack_field,
+    build_packet,
+    decode_field,
+    euler_field,
+    llh_field,
+    parse_packet,
+)
 from corobot_env.hardware.nmea_device import Bu353
 from corobot_env.hardware.scip import Utm30lx
 from corobot_env.hardware.scip_codec import (
     ScanRequest,
     decode_scan,
     decode_values,
+    encode_values,
     parse_info,
     parse_reply,
     parse_scan_request,
@@ -43,7 +63,18 @@ def test_scip_reply_and_info(block):
 
 @given(st.binary(max_size=40), st.sampled_from([1, 2, 3, 4, 5]))
 def test_scip_values(payload, n):
-    only_hardware_errors(decode_values, payload, n)
+    values = only_hardware_errors(decode_values, payload, n)
+    if values is not None:  # only whole 6-bit characters of a real encoding decode
+        assert n in (2, 3, 4) and values.shape == (len(payload) // n,)
+        assert np.all((values >= 0) & (values < 1 << (6 * n)))
+        assert encode_values(values, n) == payload
+
+
+@given(st.sampled_from([2, 3, 4]), st.data())
+def test_scip_values_round_trip(n, data):
+    values = data.draw(st.lists(st.integers(0, (1 << (6 * n)) - 1), max_size=30))
+    decoded = decode_values(encode_values(values, n), n)
+    assert decoded.tolist() == values
 
 
 @given(st.binary(max_size=30))
@@ -55,7 +86,12 @@ def test_scip_scan_request(line):
 @given(st.integers(0, 1080), st.integers(0, 1080), st.integers(0, 99),
        st.lists(scip_chars, max_size=5))  # fmt: skip
 def test_scip_scan_decode(start, end, cluster, body):
-    only_hardware_errors(decode_scan, ScanRequest(b"MD", start, end, cluster), tuple(body))
+    request = ScanRequest(b"MD", start, end, cluster)
+    decoded = only_hardware_errors(decode_scan, request, tuple(body))
+    if decoded is not None:
+        t_ms, values = decoded
+        assert 0 <= t_ms < 1 << 24 and values.shape == (request.n_values,)
+        assert np.all(values >= 0)
 
 
 @given(st.lists(st.one_of(st.binary(max_size=70), scip_chars), max_size=6))
@@ -88,12 +124,52 @@ def test_mip_parser_never_raises(chunks):
 
 @given(st.binary(max_size=80))
 def test_mip_packet(raw):
-    only_hardware_errors(parse_packet, b"\x75\x65" + raw)
+    fields = only_hardware_errors(parse_packet, b"\x75\x65" + raw)
+    if fields is not None:  # a packet that parses is exactly what build_packet makes of it
+        desc_set = raw[0]
+        assert all(f.desc_set == desc_set for f in fields)
+        rebuilt = build_packet(desc_set, [(f.descriptor, f.data) for f in fields])
+        assert rebuilt == b"\x75\x65" + raw
+
+
+finite32 = st.floats(-3.0, 3.0, width=32)
+
+
+@given(st.tuples(finite32, finite32, finite32), st.integers(0, 2**62))
+def test_mip_euler_round_trip(rpy, t_ns):
+    (fields,) = [parse_packet(build_packet(EULER_AHRS[0], [euler_field(rpy)]))]
+    att = decode_field(fields[0], t_ns)
+    assert isinstance(att, InsAttitude) and att.t_ns == t_ns and att.field == EULER_AHRS
+    assert att.rpy.tolist() == list(rpy)  # float32 values survive exactly
+
+
+@given(st.floats(-90, 90), st.floats(-180, 180), st.floats(-500, 9000), st.integers(0, 0x1F))
+def test_mip_llh_round_trip(lat, lon, height, flags):
+    field = MipField(GPS_LLH[0], *llh_field(lat, lon, height, height - 47.0, flags=flags))
+    fix = decode_field(field, 7)
+    assert isinstance(fix, InsGpsFix) and fix.valid_flags == flags
+    assert fix.has_position == bool(flags & 1)
+    if fix.has_position:
+        assert (fix.lat_deg, fix.lon_deg) == (lat, lon)
+    else:  # flagged invalid reads NaN, never a zero that looks like a position
+        assert math.isnan(fix.lat_deg) and math.isnan(fix.lon_deg)
+
+
+@given(st.integers(0, 255), st.integers(0, 255), st.integers(0, 255))
+def test_mip_ack_round_trip(desc_set, command, error):
+    ack = decode_field(MipField(desc_set, *ack_field(command, error)), 0)
+    assert ack == MipAck(desc_set, command, error)
 
 
 @given(st.sampled_from([0x80, 0x81, 0x82, 0x01, 0x0C]), st.integers(0, 255), st.binary(max_size=60))
 def test_mip_fields(desc_set, descriptor, data):
-    only_hardware_errors(decode_field, MipField(desc_set, descriptor, data), 0)
+    record = only_hardware_errors(decode_field, MipField(desc_set, descriptor, data), 0)
+    if isinstance(record, InsAttitude):  # the three big-endian floats, as sent
+        assert list(record.rpy) == list(struct.unpack(">fff", data[:12]))
+    elif isinstance(record, InsGpsFix):
+        assert record.valid_flags == struct.unpack(">H", data[-2:])[0]
+    elif isinstance(record, MipAck):
+        assert (record.command, record.error) == (data[0], data[1]) and len(data) == 2
 
 
 nmea_body = st.text(alphabet=",.0123456789NSEWAVM-", max_size=70)

@@ -2,20 +2,7 @@
 
 from __future__ import annotations
 
-import os
-from collections.abc import Iterator
-
 import pytest
-
-
-@pytest.fixture(scope="session", autouse=True)
-def world_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    old = os.environ.get("COROBOT_CACHE_DIR")
-    path = old or str(tmp_path_factory.getbasetemp() / "corobot-cache")
-    os.environ["COROBOT_CACHE_DIR"] = path
-    yield path
-    if old is None:
-        os.environ.pop("COROBOT_CACHE_DIR", None)
 
 
 @pytest.fixture(scope="session")

@@ -17,26 +17,31 @@ Imports are lazy: ``import corobot_env.baselines.rl`` needs neither torch nor SB
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from typing import TYPE_CHECKING
 
 from corobot_env.baselines.rl.errors import LayoutMismatchError, RLError
+from corobot_env.core.lazy import lazy_exports
 
-_LAZY = {
-    "TrainConfig": "corobot_env.baselines.rl.config",
-    "train": "corobot_env.baselines.rl.train",
-    "TrainResult": "corobot_env.baselines.rl.train",
-    "load_policy": "corobot_env.baselines.rl.checkpoints",
-    "read_checkpoint": "corobot_env.baselines.rl.checkpoints",
-    "shipped_policy_path": "corobot_env.baselines.rl.checkpoints",
-    "CorobotFeatures": "corobot_env.baselines.rl.features",
-}
+if TYPE_CHECKING:
+    from corobot_env.baselines.rl.checkpoints import (
+        load_policy,
+        read_checkpoint,
+        shipped_policy_path,
+    )
+    from corobot_env.baselines.rl.config import TrainConfig
+    from corobot_env.baselines.rl.features import CorobotFeatures
+    from corobot_env.baselines.rl.train import TrainResult, train
 
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'corobot_env.baselines.rl' has no attribute {name!r}")
-
-
-__all__ = [*sorted(_LAZY), "LayoutMismatchError", "RLError"]
+__all__ = [
+    "CorobotFeatures",
+    "LayoutMismatchError",
+    "RLError",
+    "TrainConfig",
+    "TrainResult",
+    "load_policy",
+    "read_checkpoint",
+    "shipped_policy_path",
+    "train",
+]

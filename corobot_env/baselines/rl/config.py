@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from corobot_env.baselines.rl.errors import RLError
+from corobot_env.core.records import check_keys, lists_to_tuples
 from corobot_env.envs.rewards import RewardWeights
 
 if sys.version_info >= (3, 11):
@@ -276,15 +277,8 @@ class TrainConfig:
 
 
 def _known(data: dict[str, Any], cls: type, where: str) -> dict[str, Any]:
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise RLError(f"{where}: unknown keys {unknown}; allowed: {sorted(names)}")
-    out = dict(data)
-    for f in dataclasses.fields(cls):
-        if f.name in out and isinstance(out[f.name], list):
-            out[f.name] = tuple(out[f.name])
-    return out
+    check_keys(cls, data, RLError, where, "{where}: unknown keys {unknown}; allowed: {known}")
+    return lists_to_tuples(data)
 
 
 def _build(cls: type, kwargs: dict[str, Any], where: str) -> Any:

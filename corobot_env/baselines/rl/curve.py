@@ -14,6 +14,9 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.baselines.rl.errors import RLError
+from corobot_env.core.figures import new_figure
+
 F64 = npt.NDArray[np.float64]
 
 
@@ -60,14 +63,10 @@ def _title(run: Path) -> str:
 
 def plot_training_curve(run: str | Path, png: str | Path, window: int = 50) -> Path:
     """Draw the run's curve to ``png`` (return, success rate; periodic eval success dots)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     run, png = Path(run), Path(png)
     steps, ret, ok = read_monitor(run / "monitor")
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    fig = new_figure(RLError, "training curves", figsize=(7, 5.5))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.plot(steps, ret, ".", ms=2, alpha=0.3, color="tab:blue")
     ax1.plot(steps, _rolling(ret, window), color="tab:blue", label=f"mean of {window}")
     ax1.set_ylabel("episode return")
@@ -87,5 +86,4 @@ def plot_training_curve(run: str | Path, png: str | Path, window: int = 50) -> P
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=90)
-    plt.close(fig)
     return png

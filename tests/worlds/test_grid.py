@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from corobot_env.envs.grid import OccupancyGrid2D
-from corobot_env.envs.kinematics import ModelError
+from corobot_env.worlds.errors import WorldError
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 
 def test_rows_count_north_columns_count_east() -> None:
@@ -43,13 +43,13 @@ def test_known_free_and_validation() -> None:
         True, False, False, False,
     ]  # fmt: skip
     assert OccupancyGrid2D(np.zeros(2), 1.0, occ).is_known_free([[2.5, 2.5]]).tolist() == [True]
-    with pytest.raises(ModelError, match="both occupied and known_free"):
+    with pytest.raises(WorldError, match="both occupied and known_free"):
         OccupancyGrid2D(np.zeros(2), 1.0, occ, known_free=occ)
-    with pytest.raises(ModelError, match="resolution_m"):
+    with pytest.raises(WorldError, match="resolution_m"):
         OccupancyGrid2D(np.zeros(2), 0.0, occ)
-    with pytest.raises(ModelError, match=r"\(H, W\)"):
+    with pytest.raises(WorldError, match=r"\(H, W\)"):
         OccupancyGrid2D(np.zeros(2), 1.0, np.zeros(5, bool))
-    with pytest.raises(ModelError, match="NaN"):
+    with pytest.raises(WorldError, match="NaN"):
         OccupancyGrid2D.from_points(np.array([[np.nan, 0.0]]), 0.1, 0.0)
 
 
@@ -72,7 +72,7 @@ def test_distance_field_and_given_distance() -> None:
     assert g.distance_m[0, 0] == pytest.approx(0.2 * math.hypot(2, 3))
     g2 = OccupancyGrid2D(np.zeros(2), 0.2, occ, distance=g.distance_m)
     np.testing.assert_array_equal(g2.distance_m, g.distance_m)
-    with pytest.raises(ModelError, match="distance"):
+    with pytest.raises(WorldError, match="distance"):
         OccupancyGrid2D(np.zeros(2), 0.2, occ, distance=np.zeros((2, 2)))
     empty = OccupancyGrid2D(np.zeros(2), 0.2, np.zeros((5, 7), bool))
     assert np.all(empty.distance_m > 0.2 * math.hypot(5, 7))

@@ -14,7 +14,7 @@ motors (:class:`~corobot_env.hardware.emulators.robot.EmulatedCorobot`, the env'
 
 The encoders and motors are the in-process emulated drive (no serial protocol). Sensors report
 the truth without noise. All devices read one clock: a
-:class:`~corobot_env.hardware.loop.ScaledClock` lets a run go faster than real time.
+:class:`~corobot_env.hardware.clock.ScaledClock` lets a run go faster than real time.
 """
 
 from __future__ import annotations
@@ -32,14 +32,13 @@ from corobot_env.core.rotations import dcm_from_euler, euler_from_dcm, yaw_dcm
 from corobot_env.core.timebase import NS_PER_S
 from corobot_env.envs.lidar import cast_scan
 from corobot_env.fusion.geodesy import ned_to_geodetic
-from corobot_env.hardware.clock import Clock
+from corobot_env.hardware.clock import Clock, ScaledClock
 from corobot_env.hardware.emulators.mip_device import MipDevice, MipFaults
 from corobot_env.hardware.emulators.nmea_device import NmeaDevice, NmeaFaults
 from corobot_env.hardware.emulators.robot import EmulatedCorobot
 from corobot_env.hardware.emulators.scip_device import ScipDevice, ScipFaults
 from corobot_env.hardware.emulators.transport import EmulatorServer, LinkFaults
 from corobot_env.hardware.errors import HardwareError
-from corobot_env.hardware.loop import ScaledClock
 from corobot_env.hardware.robot_config import RobotFile
 from corobot_env.hardware.scip import UTM30LX
 

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import distance_transform_edt
 
-from corobot_env.envs.kinematics import ModelError
+from corobot_env.worlds.errors import WorldError
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -75,18 +75,18 @@ class OccupancyGrid2D:
     def __post_init__(self, distance: npt.ArrayLike | None) -> None:
         origin = np.array(self.origin_ne, dtype=np.float64).reshape(-1)
         if origin.shape != (2,) or not np.all(np.isfinite(origin)):
-            raise ModelError(
+            raise WorldError(
                 "OccupancyGrid2D.origin_ne must be 2 finite numbers [N, E] m, "
                 f"got {self.origin_ne!r}"
             )
         res = float(self.resolution_m)
         if not (math.isfinite(res) and res > 0):
-            raise ModelError(
+            raise WorldError(
                 f"OccupancyGrid2D.resolution_m must be > 0 m, got {self.resolution_m!r}"
             )
         occ = np.array(self.occupied, dtype=bool)
         if occ.ndim != 2 or 0 in occ.shape:
-            raise ModelError(
+            raise WorldError(
                 f"OccupancyGrid2D.occupied must be a non-empty (H, W) array, got shape {occ.shape}"
             )
         set_ = object.__setattr__
@@ -96,16 +96,16 @@ class OccupancyGrid2D:
         if self.known_free is not None:
             free = np.array(self.known_free, dtype=bool)
             if free.shape != occ.shape:
-                raise ModelError(
+                raise WorldError(
                     f"OccupancyGrid2D.known_free has shape {free.shape}, occupied has {occ.shape}"
                 )
             if np.any(free & occ):
-                raise ModelError("OccupancyGrid2D: some cells are both occupied and known_free")
+                raise WorldError("OccupancyGrid2D: some cells are both occupied and known_free")
             set_(self, "known_free", _readonly(free))
         if distance is not None:
             dist = np.array(distance, dtype=np.float32)
             if dist.shape != occ.shape:
-                raise ModelError(
+                raise WorldError(
                     f"OccupancyGrid2D distance has shape {dist.shape}, occupied has {occ.shape}"
                 )
             self._cache["distance_m"] = _readonly(np.ascontiguousarray(dist))
@@ -181,15 +181,15 @@ class OccupancyGrid2D:
         """
         pts = np.asarray(points_ne, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
-            raise ModelError(
+            raise WorldError(
                 f"from_points wants (N, 2) [N, E] points with N ≥ 1, got shape {pts.shape}"
             )
         if not np.all(np.isfinite(pts)):
-            raise ModelError("from_points: points_ne contains NaN or inf")
+            raise WorldError("from_points: points_ne contains NaN or inf")
         if not (math.isfinite(resolution_m) and resolution_m > 0):
-            raise ModelError(f"from_points: resolution_m must be > 0 m, got {resolution_m!r}")
+            raise WorldError(f"from_points: resolution_m must be > 0 m, got {resolution_m!r}")
         if not (math.isfinite(margin_m) and margin_m >= 0):
-            raise ModelError(f"from_points: margin_m must be ≥ 0 m, got {margin_m!r}")
+            raise WorldError(f"from_points: margin_m must be ≥ 0 m, got {margin_m!r}")
         lo = np.floor((pts.min(axis=0) - margin_m) / resolution_m).astype(np.int64)
         hi = np.floor((pts.max(axis=0) + margin_m) / resolution_m).astype(np.int64)
         h, w = (hi - lo + 1).tolist()

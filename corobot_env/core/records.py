@@ -1,0 +1,71 @@
+"""Parameter dataclasses from mappings (TOML tables, JSON, keyword arguments), keys checked.
+
+Every stage builds its frozen parameter classes from parsed files or ``**kwargs`` the same way:
+a key the class does not have is an error naming it and the valid ones (a typo never passes
+silently as a default), and JSON/TOML lists become the tuples the classes hold.
+
+>>> from dataclasses import dataclass
+>>> @dataclass(frozen=True)
+... class Box:
+...     size_m: tuple[float, float] = (1.0, 1.0)
+>>> from_mapping(Box, {"size_m": [2.0, 3.0]}, ValueError, "box")
+Box(size_m=(2.0, 3.0))
+>>> from_mapping(Box, {"sise_m": 2.0}, ValueError, "box")
+Traceback (most recent call last):
+...
+ValueError: box: unknown keys ['sise_m']; known: ['size_m']
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+#: The default message: ``where`` and the two sorted lists.
+UNKNOWN_KEYS = "{where}: unknown keys {unknown}; known: {known}"
+
+__all__ = ["UNKNOWN_KEYS", "check_keys", "field_names", "from_mapping", "lists_to_tuples"]
+
+
+def field_names(cls: Any) -> list[str]:
+    """The field names of a dataclass (class or instance), in declaration order."""
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def check_keys(
+    cls: Any,
+    data: Mapping[str, Any],
+    error: type[Exception],
+    where: str,
+    message: str = UNKNOWN_KEYS,
+    *,
+    also: tuple[str, ...] = (),
+) -> None:
+    """Raise ``error`` if ``data`` has a key that is no field of ``cls`` (nor in ``also``).
+
+    ``message`` is formatted with ``where``, ``unknown`` and ``known`` (sorted lists).
+    """
+    known = sorted({*field_names(cls), *also})
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise error(message.format(where=where, unknown=unknown, known=known))
+
+
+def lists_to_tuples(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of ``data`` whose list values are tuples (parsed JSON/TOML → frozen fields)."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+
+
+def from_mapping(
+    cls: type[T],
+    data: Mapping[str, Any],
+    error: type[Exception],
+    where: str,
+    message: str = UNKNOWN_KEYS,
+) -> T:
+    """``cls(**data)`` after :func:`check_keys`, with lists turned into tuples."""
+    check_keys(cls, data, error, where, message)
+    return cls(**lists_to_tuples(data))
