@@ -216,7 +216,7 @@ def closed_loop(seed: int) -> None:
         settings = dataclasses.replace(
             base,
             localize=loc,
-            localization=dataclasses.replace(base.localization, every=every),
+            localizer=dataclasses.replace(base.localizer, every=every),
         )
         cfg = DemoConfig(seed=seed, localize=loc, progress=False, animation=False)
         cpu.clear()

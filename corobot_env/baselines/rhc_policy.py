@@ -1,7 +1,7 @@
 """The thesis closed loop as a :class:`~corobot_env.baselines.policy.Policy`: RHC + PI.
 
 Each control period: correct the fused pose by matching the scan to the policy's own map
-every ``localization.every``-th period (:mod:`~corobot_env.baselines.localize`; ``localize=
+every ``localizer.every``-th period (:mod:`~corobot_env.baselines.localize`; ``localize=
 "none"``: the fused pose as it is, as the thesis); (online mapping) register the scan into the
 map at that pose; if
 the controller has driven through the Nc executed points, or the rest of the plan is no
@@ -55,7 +55,7 @@ class RHCPolicyParams:
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     check_blocked: bool = True  # replan as soon as the rest of the plan is no longer clear
     localize: Literal["scan", "none"] = "scan"  # correct the fused pose by scan-to-map matching
-    localization: LocalizeParams = field(default_factory=LocalizeParams)  # rate, gates, matcher
+    localizer: LocalizeParams = field(default_factory=LocalizeParams)  # rate, gates, matcher
     # online, with localize="scan": which scans enter the map ("always": every period's, at
     # the corrected pose; "due": the matching periods' only; "accepted": only after an accepted
     # match, or after ``max_failed`` failed matches in a row, so new ground still gets mapped)
@@ -143,7 +143,7 @@ class RHCPolicy:
         self._factory = online_map_factory
         self.planner = RHCPlanner(self._base_params)
         self.localizer = (
-            Localizer(self.settings.localization) if self.settings.localize == "scan" else None
+            Localizer(self.settings.localizer) if self.settings.localize == "scan" else None
         )
         self._start_episode(PolicyContext())
 

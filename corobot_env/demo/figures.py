@@ -17,7 +17,7 @@ from __future__ import annotations
 import importlib.util
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -26,6 +26,10 @@ from corobot_env.core.figures import new_figure
 from corobot_env.demo.config import DemoConfig
 from corobot_env.demo.errors import DemoError
 from corobot_env.demo.trace import DemoTrace
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.world import World
+
 
 F64 = npt.NDArray[np.float64]
 MARGIN_M = 2.0  # map shown around everything drawn, m
@@ -200,7 +204,7 @@ def animation(trace: DemoTrace, bg: MapBackground, path: Path, frames: int) -> P
     return path
 
 
-def write_figures(trace: DemoTrace, world: Any, out: Path, config: DemoConfig) -> list[Path]:
+def write_figures(trace: DemoTrace, world: World, out: Path, config: DemoConfig) -> list[Path]:
     """The PNG figures (and the GIF when asked and possible) in ``out``; their paths."""
     lo, hi = window(trace)
     bg = MapBackground(world, lo, hi)

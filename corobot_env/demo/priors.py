@@ -14,7 +14,7 @@ the world's own source log and never from the truth grid:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,8 +22,11 @@ from corobot_env.baselines.maps import PointClearanceMap
 from corobot_env.demo.errors import DemoError
 from corobot_env.worlds.errors import WorldError
 
+if TYPE_CHECKING:
+    from corobot_env.worlds.world import World
 
-def prior_map(world: Any, kind: str) -> Any:
+
+def prior_map(world: World, kind: str) -> Any:
     """The prior map of ``world`` (a :class:`~corobot_env.worlds.World`): see the module doc.
 
     Raises:
@@ -39,7 +42,7 @@ def prior_map(world: Any, kind: str) -> Any:
     raise DemoError(f"demo: prior map {kind!r} is not one of 'points', 'terrain'")
 
 
-def obstacle_returns(world: Any) -> np.ndarray:
+def obstacle_returns(world: World) -> np.ndarray:
     """(N, 3) NED returns (m) of the world's source log that the world counts as obstacles.
 
     The same selection as the world's build (:func:`corobot_env.worlds.load.build_world`):

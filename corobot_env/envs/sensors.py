@@ -26,6 +26,7 @@ from corobot_env.core.rotations import wrap_angle
 from corobot_env.core.timebase import NS_PER_S
 from corobot_env.envs.kinematics import DiffDriveParams, ModelError
 from corobot_env.fusion.estimator import EstimatorParams
+from corobot_env.fusion.noise import gauss_markov_step
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -347,9 +348,9 @@ class GpsSim:
         z = rng.standard_normal(4)
         u = rng.random()
         if self._t_ns is not None:
-            phi = math.exp(-(t_ns - self._t_ns) / NS_PER_S / p.markov_tau_s)
-            self.error_ne = phi * self.error_ne + z[:2] * p.markov_sigma_m * math.sqrt(
-                1.0 - phi * phi
+            dt_s = (t_ns - self._t_ns) / NS_PER_S
+            self.error_ne = gauss_markov_step(
+                self.error_ne, dt_s, p.markov_sigma_m, p.markov_tau_s, z[:2]
             )
         self._t_ns = int(t_ns)
         if u < p.dropout_prob:

@@ -18,9 +18,13 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from corobot_env.worlds.prior_reach import PRIOR_RES_M, PriorGrid
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Suite
+    from corobot_env.worlds.world import World
 
 
 @dataclass(frozen=True)
@@ -34,7 +38,7 @@ class Reachability:
 
 
 def prior_reachability(
-    world: Any, suite: Any, margin_m: float, *, res_m: float = PRIOR_RES_M
+    world: World, suite: Suite, margin_m: float, *, res_m: float = PRIOR_RES_M
 ) -> list[Reachability]:
     """Per scenario, the grid shortest path (m) on cells with prior distance ≥ ``margin_m`` (m)."""
     grid = PriorGrid.of(world, res_m)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -42,6 +42,11 @@ from corobot_env.envs.observation import build_observation, observation_bounds, 
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.worlds.grid import OccupancyGrid2D
 
+if TYPE_CHECKING:
+    from corobot_env.baselines.maps import PointClearanceMap
+    from corobot_env.worlds.scenarios import Suite
+
+
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -52,7 +57,7 @@ class ToyWorld:
     truth: OccupancyGrid2D
     points_ne: FloatArray
 
-    def prior(self) -> Any:
+    def prior(self) -> PointClearanceMap:
         """A prior map: the exact point map of the obstacle points (planar)."""
         from corobot_env.baselines.maps import PointClearanceMap
 
@@ -183,7 +188,7 @@ def make_toy_env(world: str, **kwargs: Any) -> ToyEnv:
     return ToyEnv(toy_points(world), **kwargs)
 
 
-def toy_suite(world: str = "corridor", map_access: str = "prior") -> Any:
+def toy_suite(world: str = "corridor", map_access: str = "prior") -> Suite:
     """A one-or-two-scenario :class:`~corobot_env.worlds.scenarios.Suite` on a toy world."""
     from corobot_env.worlds.scenarios import Scenario, Suite, required_margin_m
 

@@ -35,6 +35,7 @@ from corobot_env.fusion import align
 from corobot_env.fusion.anchor import Anchor, planar_to_ned, with_synthetic_stamps
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.geodesy import ned_to_geodetic
+from corobot_env.fusion.noise import gauss_markov
 from corobot_env.fusion.rig import SensorRig
 from corobot_env.fusion.types import F64, I64, Attitude, GpsFixes, SensorLog
 
@@ -99,19 +100,6 @@ def sample_times(t0_ns: int, t1_ns: int, rate_hz: float) -> I64:
     n = int((t1_ns - t0_ns) // step) + 1
     t = t0_ns + np.rint(np.arange(n) * step).astype(np.int64)
     return t if t[-1] == t1_ns else np.append(t, np.int64(t1_ns))
-
-
-def gauss_markov(t_ns: I64, sigma: float, tau_s: float, rng: np.random.Generator) -> F64:
-    """A stationary first-order Gauss–Markov sequence (σ, τ in s) at times ``t_ns``."""
-    x = np.zeros(t_ns.size)
-    if sigma == 0 or t_ns.size == 0:
-        return x
-    a = np.exp(-np.diff(t_ns).astype(np.float64) / NS_PER_S / tau_s)
-    w = rng.standard_normal(t_ns.size)
-    x[0] = sigma * w[0]
-    for k in range(1, t_ns.size):  # a recursion: not vectorisable without a scan
-        x[k] = a[k - 1] * x[k - 1] + sigma * math.sqrt(1.0 - a[k - 1] ** 2) * w[k]
-    return x
 
 
 def _truth(log: SensorLog, anchor: Anchor) -> tuple[I64, F64, F64]:

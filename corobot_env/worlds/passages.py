@@ -13,11 +13,15 @@ with ``i`` along North.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.world import World
+
 
 #: A passage is narrower than this between its two obstacles, m.
 NARROW_GAP_M = 1.2
@@ -28,7 +32,7 @@ FAN_RAD = np.deg2rad([-30.0, -15.0, 0.0, 15.0, 30.0])
 
 
 def narrowest_gap_m(
-    world: Any, path_cells: npt.ArrayLike, start_ne: npt.ArrayLike, goal_ne: npt.ArrayLike
+    world: World, path_cells: npt.ArrayLike, start_ne: npt.ArrayLike, goal_ne: npt.ArrayLike
 ) -> float:
     """Narrowest gap (m) between obstacles on both sides that the path passes; inf if none.
 

@@ -14,7 +14,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -22,6 +22,10 @@ import numpy as np
 from corobot_env.baselines.rl.config import TrainConfig
 from corobot_env.baselines.rl.errors import RLError
 from corobot_env.envs.rewards import RewardWeights
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Suite
+
 
 ENV_ID = "Corobot-RHC-v0"
 
@@ -96,7 +100,7 @@ class ScenarioSampler(gym.Wrapper):
             return self.env.reset(seed=seed, options={"scenario": sc})
 
 
-def load_suite(name: str) -> Any:
+def load_suite(name: str) -> Suite:
     """A suite by shipped name or path; :class:`RLError` (naming the shipped ones) otherwise."""
     from corobot_env.worlds import WorldError
     from corobot_env.worlds.scenarios import load_suite as _load
@@ -107,7 +111,7 @@ def load_suite(name: str) -> Any:
         raise RLError(f"suite: {exc}") from exc
 
 
-def split_pool(suite: Any, config: TrainConfig) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+def split_pool(suite: Suite, config: TrainConfig) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
     """(training pool, validation pool) from the suite's **train** split only.
 
     Every ``round(1 / val_fraction)``-th train scenario (in id order) is held out for the

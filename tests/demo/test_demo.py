@@ -236,7 +236,7 @@ def test_the_online_map_option_reaches_the_policy() -> None:
 def test_the_small_run_planned_on_a_localized_pose(small_run: tuple[int, Path]) -> None:
     _, out = small_run
     s = json.loads((out / "summary.json").read_text())
-    every = RHCPolicyParams().localization.every  # the policy matches every k-th scan
+    every = RHCPolicyParams().localizer.every  # the policy matches every k-th scan
     assert s["localize"] == "scan" and s["localizer_matches"][0] >= 0.9 * s["steps"] / every
     assert s["planner_pose_error_m_max"] < 0.05
     with np.load(out / "trace.npz") as z:

@@ -10,7 +10,7 @@ import pytest
 from corobot_env.baselines.rl.config import CurriculumParams, PPOParams, TrainConfig
 from corobot_env.baselines.rl.errors import RLError
 
-DEFAULTS = Path(__file__).parents[2] / "corobot_env" / "baselines" / "rl" / "defaults.toml"
+DEFAULTS = Path(__file__).parents[3] / "corobot_env" / "baselines" / "rl" / "defaults.toml"
 
 
 def test_defaults_file_documents_exactly_the_dataclass_defaults() -> None:

@@ -1,0 +1,56 @@
+"""The GPS error model every stage shares: a stationary first-order Gauss–Markov process.
+
+A consumer receiver's position error wanders slowly: per axis it is a first-order
+Gauss–Markov process of stationary σ and correlation time τ (plus white noise per fix, added
+by the caller). The env's simulated BU-353 (:class:`~corobot_env.envs.sensors.GpsSim`) and
+the synthetic GPS of planar logs (:mod:`.synth`) draw from this one model, and the EKF's
+GPS-bias state (:mod:`.estimator`) propagates it with the same φ; only their σ and τ differ
+(each says why).
+
+>>> import numpy as np
+>>> float(gauss_markov_step(1.0, 0.0, 2.0, 60.0, 0.5))  # no time passed: unchanged
+1.0
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TypeVar
+
+import numpy as np
+import numpy.typing as npt
+
+from corobot_env.core.timebase import NS_PER_S
+
+X = TypeVar("X", float, npt.NDArray[np.float64])
+
+__all__ = ["gauss_markov", "gauss_markov_step"]
+
+
+def gauss_markov_step(x: X, dt_s: float, sigma: float, tau_s: float, w: X) -> X:
+    """The process ``dt_s`` seconds after the value ``x``: ``φ·x + w·σ·√(1 − φ²)``, φ = e^(−dt/τ).
+
+    ``w`` are standard normal draws (one per axis); σ (m) and τ (s) are the stationary
+    standard deviation and the correlation time.
+    """
+    phi = math.exp(-dt_s / tau_s)
+    return phi * x + w * sigma * math.sqrt(1.0 - phi * phi)
+
+
+def gauss_markov(
+    t_ns: npt.NDArray[np.int64], sigma: float, tau_s: float, rng: np.random.Generator
+) -> npt.NDArray[np.float64]:
+    """A stationary sequence of the process (σ m, τ s) at times ``t_ns`` (int64 ns, rising).
+
+    The first value is drawn from the stationary law (σ·w₀), the rest by
+    :func:`gauss_markov_step`; one standard normal per time.
+    """
+    x = np.zeros(t_ns.size)
+    if sigma == 0 or t_ns.size == 0:
+        return x
+    w = rng.standard_normal(t_ns.size)
+    dt = np.diff(t_ns).astype(np.float64) / NS_PER_S
+    x[0] = sigma * w[0]
+    for k in range(1, t_ns.size):  # a recursion: not vectorisable without a scan
+        x[k] = gauss_markov_step(float(x[k - 1]), float(dt[k - 1]), sigma, tau_s, float(w[k]))
+    return x
