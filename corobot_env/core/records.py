@@ -46,12 +46,14 @@ def check_keys(
 ) -> None:
     """Raise ``error`` if ``data`` has a key that is no field of ``cls`` (nor in ``also``).
 
-    ``message`` is formatted with ``where``, ``unknown`` and ``known`` (sorted lists).
+    ``message`` is formatted with ``where``, ``unknown`` and ``known`` (sorted lists), or
+    ``unknown_text`` and ``known_text`` (the same, comma-separated).
     """
     known = sorted({*field_names(cls), *also})
     unknown = sorted(set(data) - set(known))
     if unknown:
-        raise error(message.format(where=where, unknown=unknown, known=known))
+        text = {"unknown_text": ", ".join(unknown), "known_text": ", ".join(known)}
+        raise error(message.format(where=where, unknown=unknown, known=known, **text))
 
 
 def lists_to_tuples(data: Mapping[str, Any]) -> dict[str, Any]:

@@ -44,7 +44,7 @@ class MapBackground:
         lo, hi: (2,) south-west and north-east corners of the window, N-E m.
     """
 
-    def __init__(self, world: Any, lo: F64, hi: F64) -> None:
+    def __init__(self, world: World, lo: F64, hi: F64) -> None:
         g = world.truth
         res = float(g.resolution_m)
         h, w = g.occupied.shape

@@ -15,7 +15,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,10 @@ from corobot_env.demo.summary import summarize
 from corobot_env.demo.trace import DemoTrace, TracingPolicy
 from corobot_env.worlds.errors import WorldError
 
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Scenario, Suite
+
+
 ENV_ID = "Corobot-RHC-v0"
 
 
@@ -35,8 +39,8 @@ class Setup:
     """What one run drives on: the world, its suite (if any), the scenario and the map access."""
 
     world: str
-    suite: Any
-    scenario: Any
+    suite: Suite | None
+    scenario: Scenario | None  # None in world mode until the env draws the pair
     map_access: str
     suite_arg: str | None = None  # the suite as given (shipped name or path), for gym.make
 
@@ -67,7 +71,7 @@ def resolve(config: DemoConfig) -> Setup:
     return Setup(suite.world, suite, scenario, config.map_access or suite.map_access, name)
 
 
-def _first_test(suite: Any) -> Any:
+def _first_test(suite: Suite) -> Scenario:
     tests = suite.split("test")
     return tests[0] if tests else suite.scenarios[0]
 
@@ -79,12 +83,12 @@ def make_env(setup: Setup, config: DemoConfig) -> Any:
     import corobot_env  # noqa: F401  (registers the env)
 
     kwargs: dict[str, Any] = {"world": setup.world, "max_episode_steps": config.max_steps}
-    if setup.suite is not None:  # the env checks the world hash the suite was proved on
+    if setup.suite is not None and setup.scenario is not None:  # the env checks the world hash
         kwargs.update(suite=setup.suite_arg, split=setup.scenario.split)
     return gym.make(ENV_ID, **kwargs)
 
 
-def world_scenario(env: Any, config: DemoConfig) -> Any:
+def world_scenario(env: Any, config: DemoConfig) -> Scenario:
     """World mode: the given pair, or the env's reachable draw from the seed, as a Scenario."""
     from corobot_env.envs import EnvError
     from corobot_env.worlds.generate import inflation_m, prove
@@ -109,7 +113,9 @@ def world_scenario(env: Any, config: DemoConfig) -> Any:
     )
 
 
-def demo_context(env: Any, scenario: Any, config: DemoConfig, map_access: str) -> PolicyContext:
+def demo_context(
+    env: Any, scenario: Scenario, config: DemoConfig, map_access: str
+) -> PolicyContext:
     """The evaluation loop's context, with this demo's prior map for ``map_access="prior"``."""
     from corobot_env.demo.priors import prior_map
     from corobot_env.evaluation.episode import policy_context
@@ -173,7 +179,9 @@ def _progress(config: DemoConfig) -> Any:
     )  # fmt: skip
 
 
-def _trace(env: Any, tracer: TracingPolicy, result: Any, scenario: Any, setup: Setup) -> DemoTrace:
+def _trace(
+    env: Any, tracer: TracingPolicy, result: Any, scenario: Scenario, setup: Setup
+) -> DemoTrace:
     base = env.unwrapped
     drive = base.config.drive
     policy = tracer.policy

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -39,6 +39,10 @@ from corobot_env.envs.sensors import (
 )
 from corobot_env.fusion.estimator import CorobotEkf
 from corobot_env.worlds import World, WorldError
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Suite
+
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -565,7 +569,7 @@ def _load_suite(name: str | None) -> Any:
         raise EnvError(f"Corobot-RHC-v0: suite: {exc}") from exc
 
 
-def _check_suite_world(suite: Any, world: World) -> None:
+def _check_suite_world(suite: Suite, world: World) -> None:
     from corobot_env.worlds.scenarios import check_world_hash
 
     try:

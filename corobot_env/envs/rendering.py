@@ -13,10 +13,14 @@ cyan dot), a policy's overlay magenta.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.world import World
+
 
 F64 = npt.NDArray[np.float64]
 Image = npt.NDArray[np.uint8]
@@ -239,7 +243,7 @@ class TopView:
         px: frame side, pixels.
     """
 
-    def __init__(self, world: Any, size_m: float | None, px: int) -> None:
+    def __init__(self, world: World, size_m: float | None, px: int) -> None:
         self.world, self.size_m, self.px = world, size_m, px
         self._base: tuple[View, Image] | None = None
 

@@ -13,11 +13,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from corobot_env.evaluation.episode import SAFETY_DISTANCE_M, EpisodeResult, run_episode
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import Progress, execute
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Suite
+
 
 ENV_ID = "Corobot-RHC-v0"
 EnvFactory = Callable[..., Any]
@@ -48,7 +52,7 @@ class EpisodeTask:
         safety_distance_m: threshold of ``unsafe_time_frac``, m.
     """
 
-    suite: Any
+    suite: Suite
     scenario_id: str
     policy: str
     seed: int
@@ -84,7 +88,7 @@ def run_task(task: EpisodeTask) -> EpisodeResult:
 
 
 def make_tasks(
-    suite: Any,
+    suite: Suite,
     policies: Sequence[str],
     seeds: int | Sequence[int],
     *,

@@ -16,7 +16,7 @@ import time
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -27,6 +27,10 @@ from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.evaluation import metrics
 from corobot_env.evaluation.clearance import TruthClearance
 from corobot_env.evaluation.errors import EvaluationError
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Scenario
+
 
 _TRUTH_CACHE: weakref.WeakKeyDictionary[Any, TruthClearance] = weakref.WeakKeyDictionary()
 #: Per-step hook ``on_step(step, obs, action, info)``: ``step`` counts env steps from 1,
@@ -112,7 +116,7 @@ class EpisodeResult:
         return out
 
 
-def policy_context(env: Any, scenario: Any, map_access: str) -> PolicyContext:
+def policy_context(env: Any, scenario: Scenario, map_access: str) -> PolicyContext:
     """What a policy may know about ``env`` and ``scenario`` (same for every policy).
 
     The env's own ``policy_context(map_access=…)`` when it has one; else the context is
@@ -207,7 +211,7 @@ def _fused_pose(obs: Any, info: dict[str, Any]) -> npt.NDArray[np.float64]:
 def run_episode(
     env: Any,
     policy: Policy,
-    scenario: Any,
+    scenario: Scenario,
     seed: int,
     *,
     map_access: str = "prior",
@@ -263,7 +267,7 @@ def run_episode(
 def _result(
     traj: npt.NDArray[np.float64],
     ctx: PolicyContext,
-    scenario: Any,
+    scenario: Scenario,
     truth: TruthClearance,
     outcome: tuple[bool, bool, bool, list[float]],
     names: tuple[str, str, str, int],

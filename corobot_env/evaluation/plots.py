@@ -11,13 +11,17 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from corobot_env.core.figures import new_figure
 from corobot_env.evaluation.episode import EpisodeResult
 from corobot_env.evaluation.errors import EvaluationError
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Scenario
+
 
 PANELS = (
     ("success", "success rate"),
@@ -62,7 +66,7 @@ def plot_metrics(results: Sequence[EpisodeResult], path: str | os.PathLike[str])
     return path
 
 
-def _extent(results: Sequence[EpisodeResult], scenario: Any, margin_m: float) -> np.ndarray:
+def _extent(results: Sequence[EpisodeResult], scenario: Scenario, margin_m: float) -> np.ndarray:
     pts = [np.asarray(r.trajectory)[:, :2] for r in results if len(r.trajectory)]
     pts.append(np.array([scenario.start[:2], scenario.goal[:2]], dtype=np.float64))
     allp = np.concatenate(pts)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from corobot_env.core.files import atomic_write
+from corobot_env.core.files import atomic_write, read_npz
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.types import F64, I64, Bool, Trajectory
 
@@ -111,11 +111,7 @@ class PointCloud:
     def load(cls, path: str | os.PathLike[str]) -> PointCloud:
         """Read a ``CLOUD.npz`` written by :meth:`save`; raises :class:`LogError` if invalid."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError, EOFError) as exc:
-            raise LogError(f"{path}: not a readable CLOUD.npz ({exc})") from exc
+        data = read_npz(path, LogError, "CLOUD.npz")
         schema = int(data.get("schema", -1))
         if schema != SCHEMA_VERSION:
             raise LogError(

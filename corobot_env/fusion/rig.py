@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.core.records import check_keys
 from corobot_env.core.rotations import FloatArray, dcm_from_euler
 from corobot_env.fusion.errors import LogError
 
@@ -162,13 +163,8 @@ class SensorRig:
         Raises:
             LogError: unknown keys (the message lists the valid ones) or impossible values.
         """
-        valid = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(valid))
-        if unknown:
-            raise LogError(
-                f"{source}: unknown rig key(s) {', '.join(unknown)}; valid keys are "
-                f"{', '.join(valid)}"
-            )
+        message = "{where}: unknown rig key(s) {unknown_text}; valid keys are {known_text}"
+        check_keys(cls, data, LogError, source, message)
         try:
             return cls(**data)
         except LogError as exc:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from corobot_env.core.files import atomic_write
+from corobot_env.core.files import atomic_write, read_npz
 from corobot_env.terrain.errors import TerrainError
 from corobot_env.terrain.field import DistanceField
 from corobot_env.terrain.lattice import DenseGrid
@@ -89,11 +89,7 @@ def load_terrain(path: str | os.PathLike[str], cls: type[ImplicitTerrain]) -> Im
     passed in because this module is the file format, below the class that uses it.
     """
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise TerrainError(f"{path}: not a readable terrain map ({exc})") from exc
+    data = read_npz(path, TerrainError, "terrain map")
     schema = int(data.get("schema", -1))
     if schema != TERRAIN_SCHEMA:
         raise TerrainError(f"{path}: terrain schema {schema}, this version reads {TERRAIN_SCHEMA}")

@@ -23,7 +23,7 @@ import contextlib
 import dataclasses
 import math
 import threading
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +41,10 @@ from corobot_env.hardware.emulators.transport import EmulatorServer, LinkFaults
 from corobot_env.hardware.errors import HardwareError
 from corobot_env.hardware.robot_config import RobotFile
 from corobot_env.hardware.scip import UTM30LX
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.world import World
+
 
 F64 = npt.NDArray[np.float64]
 #: Where a world that is not geo-referenced is placed (Embry-Riddle, Daytona Beach; the
@@ -129,7 +133,7 @@ class EmulatedRobot:
     """
 
     def __init__(
-        self, world: Any, start: npt.ArrayLike, robot: RobotFile, *, clock: Clock | None = None,
+        self, world: World, start: npt.ArrayLike, robot: RobotFile, *, clock: Clock | None = None,
         speedup: float = 1.0, transport: str = "pty", faults: EmulatorFaults | None = None,
     ) -> None:  # fmt: skip
         self.world, self.robot = world, robot
