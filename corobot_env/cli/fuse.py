@@ -13,8 +13,9 @@ import math
 import os
 import sys
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,6 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="LAT,LON,HEADING",
         help="geo-reference of a planar log without GPS, degrees (heading of its +x axis)",
     )
+    parser.add_argument(
+        "--max-range",
+        type=float,
+        metavar="M",
+        help="no-return threshold, m: readings at or above M are no return (default: the "
+        "log's no-return code, learnt from its readings)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -71,6 +79,7 @@ class FuseSummary:
         origin_lla: NED origin (lat deg, lon deg, alt m).
         synthetic: what was synthesised.
         skipped: records the reader skipped, by kind (unknown types, bad rows).
+        readings: the reader's account of its readings (no-return rule, counts by reason).
     """
 
     source: str
@@ -90,6 +99,7 @@ class FuseSummary:
     origin_lla: tuple[float, float, float]
     synthetic: tuple[str, ...]
     skipped: dict[str, int]
+    readings: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def build(cls, fused: Fused, cloud: PointCloud) -> FuseSummary:
@@ -118,6 +128,7 @@ class FuseSummary:
             origin_lla=fused.trajectory.origin_lla,
             synthetic=fused.trajectory.synthetic,
             skipped=dict(log.skipped),
+            readings=cloud.readings,
         )
 
     def lines(self) -> list[str]:
@@ -143,6 +154,9 @@ class FuseSummary:
             f"returns  {r['kept']:,} kept, {dropped:,} dropped (nan {r['nan']:,}, below min "
             f"{r['below_min']:,}, at/above max {r['at_or_above_max']:,}, flagged {r['flagged']:,})"
         )
+        if self.readings.get("no_return_rule"):
+            out.append(f"readings {self.readings['no_return_rule']}")
+        out.extend(f"readings {line}" for line in self.readings.get("lines", ()))
         out.append(f"points   {self.points:,} in the cloud")
         out.append(f"path     {self.path_length_m:,.1f} m")
         lat, lon, alt = self.origin_lla
@@ -175,7 +189,8 @@ def _read(args: argparse.Namespace) -> SensorLog:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        log = read_log(args.log, args.format)
+        options = {} if args.max_range is None else {"max_range_m": args.max_range}
+        log = read_log(args.log, args.format, **options)
     for w in caught:
         print(f"corobot fuse: note: {w.message}", file=sys.stderr)
     return log

@@ -12,8 +12,9 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +40,8 @@ class PointCloud:
         trajectory: the fused CM trajectory.
         source: where the data came from.
         synthetic: what was synthesised (empty when nothing was).
+        readings: what became of the log's readings: the no-return rule and counts by reason
+            (``metadata["readings"]`` of the reader; empty when the reader gave none).
     """
 
     points: F64
@@ -52,6 +55,7 @@ class PointCloud:
     trajectory: Trajectory
     source: str = ""
     synthetic: tuple[str, ...] = ()
+    readings: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n, s = self.points.shape[0], self.scan_t_ns.shape[0]
@@ -98,6 +102,7 @@ class PointCloud:
             "origin_lla": np.asarray(self.origin_lla, dtype=np.float64),
             "source": np.str_(self.source),
             "synthetic": np.str_(json.dumps(list(self.synthetic))),
+            "readings": np.str_(json.dumps(self.readings)),
         }
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp.npz", dir=path.parent)
@@ -149,6 +154,7 @@ class PointCloud:
             trajectory=traj,
             source=str(data["source"]),
             synthetic=synthetic,
+            readings=json.loads(str(data["readings"])) if "readings" in data else {},
         )
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -295,7 +296,31 @@ def _poses_at(traj: Trajectory, t: I64) -> tuple[F64, F64]:
     return align.interp_linear(traj.t_ns, traj.ned, t), align.slerp_rpy(traj.t_ns, traj.rpy, t)
 
 
-def _empty_cloud(traj: Trajectory, source: str, n_beams: int, angles: F64) -> PointCloud:
+def readings_of(log: SensorLog) -> dict[str, Any]:
+    """What became of the log's readings: the reader's account, else one from the scans."""
+    given = log.metadata.get("readings")
+    if isinstance(given, dict):
+        return given
+    if log.scans is None:
+        return {}
+    counts = return_counts(log.scans)
+    rmax = float(log.scans.range_max)
+    lines = []
+    if counts["at_or_above_max"]:
+        lines.append(f"{counts['at_or_above_max']:,} readings at or above {rmax:g} m: no return")
+    if counts["nan"]:
+        lines.append(f"{counts['nan']:,} readings NaN or infinite: no return")
+    return {
+        "no_return_threshold_m": rmax,
+        "no_return_source": "range_max",
+        "counts": counts,
+        "lines": lines,
+    }
+
+
+def _empty_cloud(
+    traj: Trajectory, source: str, n_beams: int, angles: F64, readings: dict[str, Any]
+) -> PointCloud:
     return PointCloud(
         points=np.zeros((0, 3)),
         scan_index=np.zeros(0, np.int64),
@@ -308,6 +333,7 @@ def _empty_cloud(traj: Trajectory, source: str, n_beams: int, angles: F64) -> Po
         trajectory=traj,
         source=source,
         synthetic=traj.synthetic,
+        readings=readings,
     )
 
 
@@ -339,13 +365,15 @@ def register(
     log = with_synthetic_stamps(log)
     scans = log.scans
     if scans is None or len(scans) == 0:
-        return _empty_cloud(trajectory, log.source, 0, np.zeros(0))
+        return _empty_cloud(trajectory, log.source, 0, np.zeros(0), readings_of(log))
     if len(trajectory) == 0:
         raise LogError(f"{log.source}: empty trajectory, nothing to register the scans on")
     span = align.span_report("trajectory", trajectory.t_ns, scans.t_ns)
     keep = np.flatnonzero(span.inside)
     if keep.size == 0:
-        return _empty_cloud(trajectory, log.source, scans.ranges.shape[1], scans.beam_angles)
+        return _empty_cloud(
+            trajectory, log.source, scans.ranges.shape[1], scans.beam_angles, readings_of(log)
+        )
     t = scans.t_ns[keep]
     cm, rpy = _poses_at(trajectory, t)
     valid = valid_returns(scans)[keep]
@@ -369,6 +397,7 @@ def register(
         trajectory=trajectory,
         source=log.source,
         synthetic=trajectory.synthetic,
+        readings=readings_of(log),
     )
 
 

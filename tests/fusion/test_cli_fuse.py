@@ -31,13 +31,15 @@ def test_fuse_freiburg_writes_cloud_ply_and_plot(
     )
     assert code == 0, err
     cloud = PointCloud.load(out)
-    assert cloud.n_scans == 2008 and cloud.n_points == 538_550
-    assert "returns  538,550 kept, 184,330 dropped" in text
+    assert cloud.n_scans == 2008 and cloud.n_points == 535_821
+    assert "returns  535,821 kept, 187,059 dropped" in text
+    assert "readings 187,059 readings at 81.91 m (≥ 81.666 m) treated as no return" in text
+    assert cloud.readings["counts"]["no_return"] == 187_059
     assert "rig      freiburg-campus" in text and "assumed anchor" in text
     assert "no usable clock" in err
     ply = (tmp_path / "c.ply").read_bytes()
     head, _, body = ply.partition(b"end_header\n")
-    assert b"element vertex 538550" in head and len(body) == 538_550 * 24
+    assert b"element vertex 535821" in head and len(body) == 535_821 * 24
     np.testing.assert_array_equal(np.frombuffer(body, "<f8").reshape(-1, 3), cloud.points)
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
 

@@ -44,13 +44,21 @@ def test_freiburg_counts_and_no_returns(freiburg: SensorLog) -> None:
     assert len(freiburg.poses) == 2008
     assert freiburg.odometry is not None and len(freiburg.odometry) == 17_691
     assert freiburg.skipped == {"NEFF": 2008}
-    assert freiburg.issues == ()
+    # the all-zero clock is no clock: one note, no scan dropped
+    assert [i.location for i in freiburg.issues] == ["clock"]
+    assert "no usable clock" in freiburg.issues[0].problem
+    # both of the SICK's codes are no return: 81.91 m (the scans' maximum) and 81.83 m
+    readings = freiburg.metadata["readings"]
+    assert readings["no_return_source"] == "data"
+    assert readings["no_return_codes_m"] == [81.83, 81.91]
+    assert readings["counts"]["no_return"] == 187_059
+    assert readings["lines"][0].startswith("187,059 readings at 81.91 m")
     no_return = 1.0 - freiburg.scans.valid.mean()
-    assert no_return == pytest.approx(0.255, abs=0.0005)
+    assert no_return == pytest.approx(0.2588, abs=0.0005)
     # invalid beams hold range_max, valid ones are the sensor's readings (min 0.56 m)
     assert np.all(freiburg.scans.ranges[~freiburg.scans.valid] == freiburg.scans.range_max)
     assert freiburg.scans.ranges[freiburg.scans.valid].min() == pytest.approx(0.56)
-    assert freiburg.scans.ranges[freiburg.scans.valid].max() < 81.9
+    assert freiburg.scans.ranges[freiburg.scans.valid].max() < freiburg.scans.range_max < 81.7
 
 
 def test_freiburg_bearings_are_ros_convention(freiburg: SensorLog) -> None:

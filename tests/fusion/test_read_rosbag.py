@@ -97,6 +97,10 @@ def test_wall_on_the_right_appears_at_negative_angles(bagkit: Any) -> None:
     assert not s.valid[0, 1000] and not s.valid[0, 1001]  # NaN and below range_min
     assert np.all(s.ranges[~s.valid] == s.range_max)
     assert log.metadata["frame_ids"]["scan"] == "laser"
+    counts = log.metadata["readings"]["counts"]  # every reading's fate, by reason
+    assert counts["non_finite"] >= len(s) and counts["below_min"] >= len(s)
+    assert counts["returns"] == int(s.valid.sum())
+    assert sum(counts.values()) == s.ranges.size
 
 
 def test_topic_selection_and_missing_topics(bagkit: Any) -> None:

@@ -52,6 +52,13 @@ class Issues:
         else:
             self.unlisted += 1
 
+    def note(self, location: str, problem: str) -> None:
+        """List a fact about the whole log (e.g. its clock) that drops no record."""
+        if len(self.listed) < MAX_LISTED_ISSUES:
+            self.listed.append(LogIssue(self.source, location, problem))
+        else:
+            self.unlisted += 1
+
     def skip(self, kind: str, n: int = 1) -> None:
         """Count ``n`` records that were skipped on purpose (unknown types, no-fix epochs)."""
         self.skipped[kind] += n

@@ -10,12 +10,22 @@ Message layouts (whitespace-separated tokens; ``#`` starts a comment line)::
     ODOM x y theta tv rv accel timestamp host logger_timestamp
     PARAM name value timestamp host logger_timestamp
 
-Conventions: ranges m; FLASER bearings ``-π/2 + i·π/n`` rad, ROBOTLASER1 ``start_angle +
-i·resolution``, both counter-clockwise (ROS convention, left positive). Poses are the laser
-pose in the log's own planar map frame (x, y m; theta rad CCW from +x) → ``PlanarPoses``;
-``ODOM`` → ``Odometry`` (omega = −rv, NED sense). Unknown message types (e.g. ``NEFF``) are
-skipped and counted in ``SensorLog.skipped``. Logs whose stamps are all zero (the Freiburg
-campus log) get placeholder stamps = line number (ns) and ``stamps_synthetic=True``.
+Conventions: ranges m; FLASER bearings from CARMEN's own ``carmen_laser_get_fov`` /
+``carmen_laser_get_angle_increment`` (:func:`flaser_geometry`: 180/360 beams 1°/0.5° from
+−90°, 181/361 the same steps to +90° inclusive, 400/401 0.25° over a centred 100°, any other
+count the log's ``PARAM laser_front_laser_resolution`` or π over n − 1), ROBOTLASER1
+``start_angle + i·resolution``, both counter-clockwise (ROS convention, left positive). Poses
+are the laser pose in the log's own planar map frame (x, y m; theta rad CCW from +x) →
+``PlanarPoses``; ``ODOM`` → ``Odometry`` (omega = −rv, NED sense). Unknown message types
+(e.g. ``NEFF``) are skipped and counted in ``SensorLog.skipped``.
+
+Quirks are learnt from the data, never from a table of files: the no-return code from the
+readings (:mod:`._no_return`; ``PARAM robot_front_laser_max`` is only a hint, ``max_range_m``
+overrides), and the clock from the stamps. A clock that is no clock (all zero, as in the
+Freiburg campus log; or far fewer distinct stamps than records, e.g. ``1.13486e+09`` printed to
+six digits, or a constant) gives way to line order: placeholder stamps = line number (ns),
+``stamps_synthetic=True`` (fusion then spaces the scans along the path), recorded as an issue.
+Every reading's fate is counted by reason in ``metadata["readings"]``.
 """
 
 from __future__ import annotations
@@ -34,13 +44,13 @@ import numpy.typing as npt
 from corobot_env.core.timebase import seconds_to_ns
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.readers._common import Issues, drop_unsorted, read_lines
+from corobot_env.fusion.readers._no_return import NoReturnCode, detect_no_return, reading_fates
 from corobot_env.fusion.types import LaserScans, Odometry, PlanarPoses, SensorLog
 
-#: The SICK LMS no-return code in CARMEN logs is 81.91 m; readings at or above this are no return.
-SICK_MAX_RANGE_CODE_M = 81.9
-#: A configured ``robot_front_laser_max`` at or above this means a SICK in its 80 m mode, whose
-#: no-return code (81.91 m) lies above the configured value (80.99 m in the Freiburg log).
-SICK_LONG_MODE_M = 80.0
+#: A clock with fewer distinct stamps than this fraction of its records is no clock.
+MIN_DISTINCT_STAMP_FRACTION = 0.5
+#: ``PARAM`` names that configure the front laser's maximum range (a hint only).
+MAX_RANGE_PARAMS = ("robot_front_laser_max", "laser_front_laser_max_range")
 LASER_TYPES = ("FLASER", "ROBOTLASER1")
 _MSG_NAME = re.compile(r"[A-Z][A-Z0-9_]*\Z")
 _MAX_BEAMS = 100_000
@@ -100,7 +110,7 @@ def _parse_flaser(tok: list[str], lineno: int) -> _Scan:
     if len(tok) < n + 9:
         raise _BadLineError(f"FLASER with {n} beams needs at least {n + 9} fields, got {len(tok)}")
     vals = _floats(tok[2 : n + 8], "FLASER ranges/poses")
-    geometry = (-math.pi / 2, math.pi / n, math.nan)
+    geometry = (math.nan, math.nan, math.nan)  # set from the beam count by flaser_geometry
     return _Scan(lineno, _stamps(tok, n + 8), vals[:n], vals[n : n + 3], vals[n + 3 :], geometry)
 
 
@@ -156,6 +166,33 @@ def _scan_file(path: Path, issues: Issues) -> _Acc:
     return acc
 
 
+def flaser_geometry(n: int, resolution_deg: float | None = None) -> tuple[float, float]:
+    """(first bearing rad, increment rad) of an ``n``-beam FLASER, ROS convention (CCW).
+
+    CARMEN's ``carmen_laser_get_fov`` / ``carmen_laser_get_angle_increment``: 180 and 181
+    beams step 1°, 360 and 361 beams 0.5°, all from −90° (181 and 361 span π over n − 1
+    intervals; 180 and 360 end one step short of +90°); 400 and 401 beams step 0.25° over a
+    100° field centred ahead. Any other count: the log's configured resolution (deg, centred)
+    if given, else π over n − 1 from −90° (CARMEN's default).
+
+    >>> [round(math.degrees(a), 2) for a in flaser_geometry(181)]
+    [-90.0, 1.0]
+    >>> [round(math.degrees(a), 2) for a in flaser_geometry(360)]
+    [-90.0, 0.5]
+    """
+    half_pi = math.pi / 2
+    if n in (180, 181):
+        return -half_pi, math.pi / 180
+    if n in (360, 361):
+        return -half_pi, math.pi / 360
+    if n in (400, 401):
+        return -math.radians(50.0), math.pi / 720
+    if resolution_deg is not None and 0 < resolution_deg * (n - 1) <= 360:
+        inc = math.radians(resolution_deg)
+        return -0.5 * inc * (n - 1), inc
+    return -half_pi, math.pi / max(n - 1, 1)
+
+
 def _param_float(params: dict[str, str], name: str) -> float | None:
     try:
         value = float(params[name])
@@ -164,39 +201,60 @@ def _param_float(params: dict[str, str], name: str) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _flaser_threshold(params: dict[str, str], max_range_m: float | None) -> float:
-    """No-return threshold (m) for FLASER: option, else the configured max, else the SICK code."""
-    if max_range_m is not None:
-        return float(max_range_m)
-    p = _param_float(params, "robot_front_laser_max")
-    if p is None or p >= SICK_LONG_MODE_M:
-        return SICK_MAX_RANGE_CODE_M
-    return p
+def _range_hint(params: dict[str, str]) -> float | None:
+    """The log's configured front-laser maximum, m (a hint for the no-return code)."""
+    for name in MAX_RANGE_PARAMS:
+        value = _param_float(params, name)
+        if value is not None and value > 0:
+            return value
+    return None
 
 
 class _Clock:
-    """Which stamp field the log uses, or synthetic line-number stamps.
+    """Which stamp field the log uses, or synthetic line-number stamps (line order).
 
     A field counts as a clock when at least half of the records carry a finite, positive stamp
-    in it. The Freiburg log has zeros in every FLASER and in 94 % of the ODOM lines (the rest hold
-    junk such as ``3.46`` or ``3.7e-86``), so it gets placeholder stamps = line number (ns).
+    in it, and it has at least :data:`MIN_DISTINCT_STAMP_FRACTION` as many distinct values as
+    records. The Freiburg campus log has zeros in every FLASER (no clock); the MIT CSAIL log
+    prints ``1.13486e+09`` (six digits: a 10,000 s step) so 406 scans share 2 stamps, coarser
+    than the scan period (no clock either). Without a clock, only the line order is meaningful:
+    the stamps are the line numbers (ns), no record is dropped as a duplicate, and the fact is
+    recorded as an issue and a warning.
     """
 
-    def __init__(self, acc: _Acc, path: Path) -> None:
+    def __init__(self, acc: _Acc, path: Path, issues: Issues) -> None:
         stamps = [s.stamps for k in LASER_TYPES for s in acc.scans[k]]
         stamps += [o[1] for o in acc.odom]
         arr = np.array(stamps, dtype=np.float64).reshape(-1, 2)
-        frac = (np.isfinite(arr) & (arr > 0)).mean(axis=0) if arr.shape[0] else np.zeros(2)
+        n = arr.shape[0]
+        frac = (np.isfinite(arr) & (arr > 0)).mean(axis=0) if n else np.zeros(2)
         self.column = 0 if frac[0] >= 0.5 else 1 if frac[1] >= 0.5 else -1
+        self.reason = ""
+        if self.column < 0:
+            zeros = int(np.count_nonzero(arr[:, 0] == 0)) if n else 0
+            self.reason = f"{zeros} of {n} time stamps are zero"
+        else:
+            distinct = self._distinct_scan_stamps(acc)
+            records = sum(len(acc.scans[k]) for k in LASER_TYPES)
+            if records >= 2 and distinct < MIN_DISTINCT_STAMP_FRACTION * records:
+                self.reason = (
+                    f"{records} scans share {distinct} distinct time stamps (a clock coarser "
+                    "than the scan period, or a constant)"
+                )
+                self.column = -1
         self.synthetic = self.column < 0
         self.ignored = int(np.count_nonzero(arr[:, 0] != 0)) if self.synthetic else 0
-        if self.synthetic and arr.shape[0]:
-            warnings.warn(
-                f"{path}: no usable clock ({arr.shape[0] - self.ignored} of {arr.shape[0]} time "
-                "stamps are zero); using placeholder stamps (line number in ns) and flagging "
-                "them synthetic (stamps_synthetic=True)",
-                stacklevel=4,
+        if self.synthetic and n:
+            note = (
+                f"no usable clock ({self.reason}); using line order: placeholder stamps (line "
+                "number in ns), flagged synthetic (stamps_synthetic=True), no scan dropped"
             )
+            issues.note("clock", note)
+            warnings.warn(f"{path}: {note}", stacklevel=4)
+
+    def _distinct_scan_stamps(self, acc: _Acc) -> int:
+        values = {s.stamps[self.column] for k in LASER_TYPES for s in acc.scans[k]}
+        return len(values)
 
     @property
     def name(self) -> str:
@@ -236,8 +294,13 @@ def _pick_laser(acc: _Acc, laser: str | None, issues: Issues) -> str | None:
 
 
 def _build_scans(
-    recs: list[_Scan], clock: _Clock, issues: Issues, threshold: float, range_min: float
-) -> tuple[LaserScans, PlanarPoses, npt.NDArray[np.float64]] | None:
+    recs: list[_Scan],
+    clock: _Clock,
+    issues: Issues,
+    params: dict[str, str],
+    max_range_m: float | None,
+    range_min: float,
+) -> tuple[LaserScans, PlanarPoses, npt.NDArray[np.float64], dict[str, Any]] | None:
     shapes = Counter((r.geometry, r.ranges.shape[0]) for r in recs)
     geom, n_beams = shapes.most_common(1)[0][0]
     same = [r for r in recs if (r.geometry, r.ranges.shape[0]) == (geom, n_beams)]
@@ -252,20 +315,36 @@ def _build_scans(
     good = [r for r, k in zip(good, keep.tolist(), strict=True) if k]
     if not good:
         return None
-    rmax = threshold if math.isnan(geom[2]) else geom[2]
-    ranges = np.stack([r.ranges for r in good])
-    for i in np.flatnonzero(~np.all(np.isfinite(ranges) & (ranges >= 0), axis=1)).tolist():
-        issues.add(f"line {good[i].lineno}", "non-finite or negative ranges marked invalid", "beam")
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(ranges) & (ranges > 0) & (ranges >= range_min) & (ranges < rmax)
-    ranges = np.where(valid, ranges, rmax)
-    n = ranges.shape[1]
-    angles = geom[0] + np.arange(n, dtype=np.float64) * geom[1]
+    raw = np.stack([r.ranges for r in good])
+    own_max = None if math.isnan(geom[2]) else geom[2]  # ROBOTLASER1 carries its maximum
+    code = detect_no_return(raw, hint_m=own_max or _range_hint(params), override_m=max_range_m)
+    valid, counts, lines = reading_fates(raw, range_min, code.threshold_m, code)
+    rmax = code.threshold_m
+    ranges = np.where(valid, raw, rmax)
+    if math.isnan(geom[0]):  # FLASER: CARMEN's geometry for the beam count
+        start, inc = flaser_geometry(n_beams, _param_float(params, "laser_front_laser_resolution"))
+    else:
+        start, inc = geom[0], geom[1]
+    angles = start + np.arange(n_beams, dtype=np.float64) * inc
     t = t_ns[keep]
     scans = LaserScans(t, ranges, valid, angles, float(range_min), float(rmax))
     lp = np.stack([r.laser_pose for r in good])
     poses = PlanarPoses(t, lp[:, :2].copy(), lp[:, 2].copy())
-    return scans, poses, np.stack([r.robot_pose for r in good])
+    readings = _readings_meta(code, counts, lines)
+    return scans, poses, np.stack([r.robot_pose for r in good]), readings
+
+
+def _readings_meta(code: NoReturnCode, counts: dict[str, int], lines: list[str]) -> dict[str, Any]:
+    """``metadata["readings"]``: the no-return rule and every reading's fate by reason."""
+    return {
+        "no_return_threshold_m": code.threshold_m,
+        "no_return_code_m": None if math.isnan(code.code_m) else code.code_m,
+        "no_return_codes_m": list(code.codes_m),
+        "no_return_source": code.source,
+        "no_return_rule": code.describe(),
+        "counts": counts,
+        "lines": lines,
+    }
 
 
 def _build_odom(acc: _Acc, clock: _Clock, issues: Issues) -> Odometry | None:
@@ -292,9 +371,10 @@ def read_carmen(
 
     Args:
         path: the log file.
-        max_range_m: FLASER no-return threshold, m: readings at or above it are invalid. Default:
-            ``PARAM robot_front_laser_max`` if below 80 m, else the SICK code 81.9 m.
-            ROBOTLASER1 messages carry their own maximum range, which is used instead.
+        max_range_m: no-return threshold, m: readings at or above it are no return. Default:
+            learnt from the readings (a value recurring as the per-scan maximum, see
+            :mod:`._no_return`); the configured maximum (``PARAM robot_front_laser_max``, or a
+            ROBOTLASER1's own) is used only when the readings show no code.
         range_min_m: readings below this (m) are invalid; zero and negative never are valid.
         laser: ``"FLASER"`` or ``"ROBOTLASER1"``; default the type with more messages.
         strict: raise :class:`LogError` at the first bad line instead of skipping it.
@@ -308,18 +388,19 @@ def read_carmen(
     path = Path(path)
     issues = Issues(str(path), strict=strict)
     acc = _scan_file(path, issues)
-    clock = _Clock(acc, path)
+    clock = _Clock(acc, path, issues)
     chosen = _pick_laser(acc, laser, issues)
-    threshold = _flaser_threshold(acc.params, max_range_m)
     built = None
     if chosen is not None:
-        built = _build_scans(acc.scans[chosen], clock, issues, threshold, range_min_m)
+        built = _build_scans(acc.scans[chosen], clock, issues, acc.params, max_range_m, range_min_m)
     odometry = _build_odom(acc, clock, issues) if acc.odom else None
     if built is None and odometry is None:
         raise issues.fail("no usable FLASER, ROBOTLASER1 or ODOM message")
-    meta = _metadata(acc, chosen, clock, threshold, max_range_m)
+    meta = _metadata(acc, chosen, clock)
     if built is not None:
         meta["scan_robot_pose"] = built[2]
+        meta["readings"] = built[3]
+        meta["no_return_threshold_m"] = built[3]["no_return_threshold_m"]
     return SensorLog(
         source=str(path),
         format="carmen",
@@ -333,9 +414,7 @@ def read_carmen(
     )
 
 
-def _metadata(
-    acc: _Acc, chosen: str | None, clock: _Clock, threshold: float, option: float | None
-) -> dict[str, Any]:
+def _metadata(acc: _Acc, chosen: str | None, clock: _Clock) -> dict[str, Any]:
     p = acc.params
     sensor = p.get("laser_front_laser_type") if chosen == "FLASER" else acc.laser_type
     return {
@@ -343,11 +422,11 @@ def _metadata(
         "laser_message": chosen,
         "sensor": sensor,
         "laser_offset_m": _param_float(p, "robot_frontlaser_offset"),
-        "laser_max_param_m": _param_float(p, "robot_front_laser_max"),
-        "no_return_threshold_m": threshold if chosen == "FLASER" else option,
+        "laser_max_param_m": _range_hint(p),
         "pose_is_laser_pose": True,
         "pose_frame": "log map frame: x, y m; theta rad CCW from +x (not geo-referenced)",
         "clock": clock.name,
+        "clock_problem": clock.reason or None,
         "ignored_nonzero_stamps": clock.ignored,
         "hosts": sorted(acc.hosts),
     }

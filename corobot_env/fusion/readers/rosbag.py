@@ -22,6 +22,7 @@ import numpy as np
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.readers import _rosmsgs as rm
 from corobot_env.fusion.readers._common import Issues, drop_unsorted
+from corobot_env.fusion.readers._no_return import reading_fates
 from corobot_env.fusion.types import SensorLog
 
 _ROWS: dict[str, Callable[[Any], tuple[float, ...] | None]] = {
@@ -183,7 +184,7 @@ def _times(acc: _Acc, stream: str, issues: Issues, meta: dict[str, Any]) -> np.n
     return keep
 
 
-def _scan_stream(acc: _Acc, keep: np.ndarray, issues: Issues) -> Any:
+def _scan_stream(acc: _Acc, keep: np.ndarray, issues: Issues, meta: dict[str, Any]) -> Any:
     if not keep.any():
         return None
     geoms = [g for g, k in zip(acc.geometry, keep.tolist(), strict=True) if k]
@@ -194,7 +195,25 @@ def _scan_stream(acc: _Acc, keep: np.ndarray, issues: Issues) -> Any:
             issues.add(acc.where[i], "scan geometry differs from most scans'", "geometry")
     t = np.array(acc.t, dtype=np.int64)[keep]
     ranges = [r for r, k in zip(acc.rows, keep.tolist(), strict=True) if k]
+    meta["readings"] = scan_readings(np.stack(ranges).astype(np.float64), common[3], common[4])
     return rm.scan_stream(t, ranges, common)
+
+
+def scan_readings(raw: np.ndarray, range_min: float, range_max: float) -> dict[str, Any]:
+    """``metadata["readings"]`` of (S, B) LaserScan ranges (m), counted by reason.
+
+    The message's ``range_max`` is the no-return threshold; NaN and ±inf (REP 117: no return)
+    and readings outside [``range_min``, ``range_max``) are not returns.
+    """
+    _, counts, lines = reading_fates(raw, range_min, range_max)
+    return {
+        "no_return_threshold_m": float(range_max),
+        "no_return_source": "range_max",
+        "no_return_rule": f"readings at or above the scans' range_max {range_max:g} m, NaN or "
+        "infinite are no return",
+        "counts": counts,
+        "lines": lines,
+    }
 
 
 _BUILD = {"gps": rm.gps_stream, "imu": rm.imu_stream, "odom": rm.odom_stream}
@@ -208,7 +227,7 @@ def _build(accs: dict[str, _Acc], issues: Issues, meta: dict[str, Any]) -> dict[
         if stream == "odom":
             meta["odom_child_frame_id"] = acc.child_frame_id
         if stream == "scan":
-            streams[stream] = _scan_stream(acc, keep, issues)
+            streams[stream] = _scan_stream(acc, keep, issues, meta)
         elif keep.any():
             rows = np.array([r for r, k in zip(acc.rows, keep.tolist(), strict=True) if k])
             t = np.array(acc.t, dtype=np.int64)[keep]
