@@ -2,6 +2,7 @@
 
 Sub-actions::
 
+    corobot worlds list                             # the shipped worlds, one row each
     corobot worlds build freiburg-campus            # build (or fetch) and summarise a world
     corobot worlds crop freiburg-campus --box -12 18 -12 18 --out OUT.npz   # small-test
     corobot worlds suites --world freiburg-campus --seed 0 --out corobot_env/worlds/suites/
@@ -19,6 +20,7 @@ from pathlib import Path
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot worlds``."""
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    sub.add_parser("list", help="the shipped worlds: name, source, size, scans, cells, setting")
     b = sub.add_parser("build", help="build (or load from the cache) a world and summarise it")
     b.add_argument("world", help="shipped world name, or a CLOUD.npz, saved world or log path")
     b.add_argument("--resolution", type=float, default=None, help="truth cell size, m")
@@ -41,8 +43,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the chosen action; returns the exit status."""
     return int(
-        {"build": _build, "crop": _crop, "suites": _suites, "check": _check}[args.action](args)
+        {"list": _list, "build": _build, "crop": _crop, "suites": _suites, "check": _check}[
+            args.action
+        ](args)
     )
+
+
+def _list(args: argparse.Namespace) -> int:
+    """One row per corpus world (built on first use, then read from the cache)."""
+    from corobot_env.data import PLACES, SHIPPED_LOGS
+    from corobot_env.worlds.load import CORPUS_WORLDS, load_world
+
+    head = (
+        f"{'name':<18} {'source':<36} {'size (m)':>11} {'scans':>6} {'occupied':>9}  setting  place"
+    )
+    print(head)
+    for name in CORPUS_WORLDS:
+        world = load_world(name)
+        (n0, n1), (e0, e1) = world.truth.extent_ne
+        size = f"{n1 - n0:.0f} × {e1 - e0:.0f}"
+        source = SHIPPED_LOGS[name][0].split("/")[-1]
+        place, setting = PLACES[name]
+        occ = int(world.truth.occupied.sum())
+        print(
+            f"{name:<18} {source:<36} {size:>11} {world.meta.n_scans:>6} {occ:>9,}  "
+            f"{setting:<7}  {place}"
+        )
+    return 0
 
 
 def _build(args: argparse.Namespace) -> int:

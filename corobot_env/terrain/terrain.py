@@ -11,6 +11,7 @@ for the fast ground-vehicle queries).
 
 from __future__ import annotations
 
+import copy
 import os
 import threading
 from collections.abc import Callable
@@ -67,6 +68,7 @@ class ImplicitTerrain:
         self.hits: DenseGrid | None = None
         self.passes: DenseGrid | None = None
         self.origin_z_range = (np.inf, -np.inf)
+        self._query_offset_m: float | None = None  # set by clearance_view
         self.counts: dict[str, int] = dict.fromkeys(
             ("points", "ground", "overhead", "scans", "no_return", "rays"), 0
         )
@@ -148,6 +150,8 @@ class ImplicitTerrain:
 
         The result equals :meth:`build` on all the data at once, query for query.
         """
+        if getattr(self, "_query_offset_m", None) is not None:
+            raise TerrainError("insert: a clearance view is read-only; insert into its terrain")
         src = validate(cloud_or_points, "insert")
         n = src.n_points if isinstance(src, PointCloud) else len(src)
         if n and is_planar(src) != self.planar:
@@ -205,8 +209,25 @@ class ImplicitTerrain:
     # ----------------------------------------------------------------- queries
     @property
     def isolevel(self) -> float:
-        """Distance of the isosurface from the data, m."""
-        return self.params.isolevel
+        """What the queries measure from, m off the data (the isosurface's level).
+
+        0 for a :meth:`clearance_view`, whose mesh keeps ``params.isolevel``.
+        """
+        offset = getattr(self, "_query_offset_m", None)  # maps saved before views: none
+        return self.params.isolevel if offset is None else float(offset)
+
+    def clearance_view(self) -> ImplicitTerrain:
+        """This map with every query measured from the returns themselves (read-only view).
+
+        The thesis's ``isolevel`` shapes the isosurface and the mesh; a planner's clearance is
+        the distance to the in-band returns (within the field's accuracy, one finest cell),
+        so ``d_s`` + footprint from the returns is not inflated by ``isolevel`` again: with
+        isolevel 0.3 m the surface alone would close a 1.2 m corridor to a 0.6 m slot. The
+        view shares the arrays; :meth:`insert` on it is refused.
+        """
+        view = copy.copy(self)
+        view._query_offset_m = 0.0
+        return view
 
     @property
     def band_z(self) -> tuple[float, float]:
@@ -356,7 +377,7 @@ class ImplicitTerrain:
         """The isosurface as a ``trimesh.Trimesh`` (NED m); see :mod:`.mesh`."""
         from corobot_env.terrain.mesh import terrain_mesh
 
-        return terrain_mesh(self, self.isolevel if isolevel is None else isolevel)
+        return terrain_mesh(self, self.params.isolevel if isolevel is None else isolevel)
 
     def export_mesh(self, path: str | os.PathLike[str], isolevel: float | None = None) -> Any:
         """Write the isosurface to ``.ply``, ``.obj`` or ``.glb``; returns the mesh."""

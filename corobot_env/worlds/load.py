@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.data import CORPUS_LOGS
 from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.worlds import cache, truth
@@ -33,6 +34,8 @@ from corobot_env.worlds.world import World, WorldMeta, distance_field, squared_c
 #: Worlds already loaded in this process, by cache entry (envs of one process share them; the
 #: arrays are read-only).
 _LOADED: weakref.WeakValueDictionary[str, World] = weakref.WeakValueDictionary()
+#: Largest truth grid built, cells (about 16 bytes each across the truth's arrays: 1.9 GiB).
+MAX_WORLD_CELLS = 120_000_000
 #: The box the shipped small-test cloud was cropped to (``corobot worlds crop``), m NED.
 SMALL_TEST_BOX = (-12.0, 18.0, -12.0, 18.0)
 #: Shipped worlds: name → (kind, source, default parameters). ``log`` sources are shipped log
@@ -40,7 +43,10 @@ SMALL_TEST_BOX = (-12.0, 18.0, -12.0, 18.0)
 SHIPPED_WORLDS: dict[str, tuple[str, str, dict[str, Any]]] = {
     "freiburg-campus": ("log", "freiburg-campus", {}),
     "small-test": ("cloud", "data/small-test.cloud.npz", {"crop_ne": SMALL_TEST_BOX}),
+    **{name: ("log", name, {}) for name in CORPUS_LOGS},
 }
+#: The world corpus: the campus and the nine Radish logs (``corobot worlds list``).
+CORPUS_WORLDS: tuple[str, ...] = ("freiburg-campus", *CORPUS_LOGS)
 
 
 @dataclass(frozen=True)
@@ -293,6 +299,14 @@ def build_world(
         lo = np.array([p.crop_ne[0], p.crop_ne[2]])
         hi = np.array([p.crop_ne[1], p.crop_ne[3]]) - 0.5 * p.resolution_m
     raster = truth.Raster.covering(lo, hi, p.resolution_m)
+    cells = int(np.prod(raster.shape))
+    if cells > MAX_WORLD_CELLS:  # ~16 bytes a cell across the truth's arrays
+        size = (hi - lo).round(1).tolist()
+        raise WorldError(
+            f"world {name}: its data span {size[0]} m × {size[1]} m, {cells:,} cells of "
+            f"{p.resolution_m} m (more than {MAX_WORLD_CELLS:,}, ~{16 * cells / 2**30:.1f} GiB); "
+            "pass a coarser resolution_m or a crop_ne box"
+        )
     occupied = truth.rasterize(raster, ne[obstacle])
     carve = carve_range_m(p, sensor_range_m)
     carved = truth.carve_free(raster, origins[keep, :2], ne[keep], carve)
@@ -331,6 +345,11 @@ def _shipped_heading(name: str) -> float:
 def load_prior(world: World) -> Any:
     """The prior map of ``world``: ``ImplicitTerrain.build`` on the same cloud, cached on disk.
 
+    Returned as the terrain's :meth:`~corobot_env.terrain.terrain.ImplicitTerrain.clearance_view`:
+    a planner's clearance is the distance to the returns (within one cell), not to the
+    isosurface ``isolevel`` outside them, so d_s + footprint is the whole margin and a 1.2 m
+    corridor stays open on the prior.
+
     The cloud is rebuilt from the world's source (a shipped name or the file it came from, also
     for a world read from a saved file), cropped like the world; ``prior_isolevel`` /
     ``prior_min_cell_m`` of its parameters are passed to the terrain (None: its defaults).
@@ -356,9 +375,10 @@ def load_prior(world: World) -> Any:
     key = cache.cache_key(m.world_hash, options, "prior")
     entry = cache.cache_dir() / "priors" / f"{m.name}-{key}.npz"
     try:
-        return cache.cached(entry, build, _save_prior, ImplicitTerrain.load)
+        terrain = cache.cached(entry, build, _save_prior, ImplicitTerrain.load)
     except ModuleNotFoundError:  # terrain save/load not available: build in memory
-        return build()
+        terrain = build()
+    return terrain.clearance_view()
 
 
 def _save_prior(terrain: Any, path: Path) -> None:
