@@ -6,9 +6,14 @@ parameters, the suite, seeds, versions, wall time and load average), ``metrics.p
 spread) and ``trajectories_<scenario>.png`` (every policy's true paths over the truth map);
 prints the summary table.
 
+A corpus suite (``corpus-easy``, ``corpus-hard``: the test splits of every corpus world's
+suite, :mod:`corobot_env.worlds.world_suites`) runs every member on its own world; the summary
+has a row per (member suite, policy) and one per policy over all of them (suite = the corpus).
+
 Example::
 
     corobot bench --suite campus-easy --policies rhc,dwa,astar-pp,apf --seeds 3 --out bench/
+    corobot bench --suite corpus-easy --policies rhc,dwa,astar-pp,apf --seeds 1 --out corpus/
 """
 
 from __future__ import annotations
@@ -205,8 +210,8 @@ def _truth_loader(args: argparse.Namespace, tasks: list[Any]) -> Future[Any] | N
     return future
 
 
-def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list[Any],
-           meta: dict[str, Any], truth: Future[Any] | None = None,
+def _write(args: argparse.Namespace, suites: list[Any], tasks: list[Any], results: list[Any],
+           meta: dict[str, Any], truth: Future[Any] | None = None, name: str = "",
            ) -> list[dict[str, Any]]:  # fmt: skip
     """episodes.csv, summary.csv, params.json and the plots; returns the summary rows."""
     from corobot_env.evaluation import bench, report
@@ -216,26 +221,40 @@ def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list
     report.write_episodes(results, out / "episodes.csv")
     report.write_traces(results, out / "traces.npz")
     summary = report.summarize(results)
+    if len(suites) > 1:  # one row per policy over every member suite
+        summary += report.summarize([dataclasses.replace(r, suite=name) for r in results])
     report.write_csv(summary, out / "summary.csv")
     (out / "params.json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
     if not args.no_plots:
         from corobot_env.evaluation import plots
 
         plots.plot_metrics(results, out / "metrics.png")
-        scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in results)]
-        grid = truth.result() if truth is not None else bench.world_truth(tasks[0])
-        plots.plot_trajectories(results, grid, scenarios, out)
+        for suite in suites:
+            mine = [r for r in results if r.suite == suite.name]
+            first = next((t for t in tasks if t.suite.name == suite.name), None)
+            if not mine or first is None:
+                continue
+            scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in mine)]
+            single = len(suites) == 1 and truth is not None
+            grid = truth.result() if single and truth is not None else bench.world_truth(first)
+            folder = out if len(suites) == 1 else out / suite.name
+            folder.mkdir(parents=True, exist_ok=True)
+            plots.plot_trajectories(mine, grid, scenarios, folder)
     return summary
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark and write its outputs; returns the exit status."""
     from corobot_env.evaluation import bench, report
-    from corobot_env.worlds.scenarios import load_suite
+    from corobot_env.worlds.world_suites import load_suites
 
-    suite = load_suite(args.suite)
-    tasks, kwargs, safety = _tasks(args, suite)
-    print(f"corobot bench: {len(tasks)} episodes on {suite.name} ({args.executor})", flush=True)
+    name, suites = load_suites(args.suite)
+    tasks: list[Any] = []
+    for suite in suites:
+        more, kwargs, safety = _tasks(args, suite)
+        tasks += more
+    worlds = ", ".join(dict.fromkeys(s.world for s in suites))
+    print(f"corobot bench: {len(tasks)} episodes on {name} ({args.executor})", flush=True)
     t0, load0 = time.perf_counter(), _load()
 
     def progress(done: int, total: int) -> None:
@@ -248,16 +267,22 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     policies = list(dict.fromkeys(t.policy for t in tasks))
     meta = {
-        "suite": suite.name, "suite_arg": str(args.suite), "world": suite.world,
-        "map_access": suite.map_access,
+        "suite": name, "suite_arg": str(args.suite), "world": worlds,
+        "members": [s.name for s in suites] if len(suites) > 1 else None,
+        "map_access": ", ".join(dict.fromkeys(s.map_access for s in suites)),
         "policies": {p: policy_parameters(p, kwargs.get(p, {})) for p in policies},
         "seeds": [args.seed0 + k for k in range(args.seeds)], "executor": args.executor,
         "split": args.split, "safety_distance_m": safety,
         "wall_s": round(time.perf_counter() - t0, 1), "versions": _versions(),
         "load_average": {"start": load0, "end": _load()},
     }  # fmt: skip
-    summary = _write(args, suite, tasks, results, meta, truth)
-    print(report.format_table(summary))
+    summary = _write(args, suites, tasks, results, meta, truth, name)
+    if len(suites) > 1:
+        for suite in suites:
+            print(report.format_table([r for r in summary if r["suite"] == suite.name]))
+        print(report.format_table([r for r in summary if r["suite"] == name]))
+    else:
+        print(report.format_table(summary))
     plots = "" if args.no_plots else ", plots"
     print(f"wrote {args.out}/episodes.csv, summary.csv, traces.npz, params.json{plots}")
     return 0

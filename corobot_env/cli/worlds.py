@@ -5,7 +5,9 @@ Sub-actions::
     corobot worlds list                             # the shipped worlds, one row each
     corobot worlds build freiburg-campus            # build (or fetch) and summarise a world
     corobot worlds crop freiburg-campus --box -12 18 -12 18 --out OUT.npz   # small-test
-    corobot worlds suites --world freiburg-campus --seed 0 --out corobot_env/worlds/suites/
+    corobot worlds suites --world csail --out DIR --easy 16 --hard 8  # DIR/csail-easy.json …
+    corobot worlds suites --world freiburg-campus --out corobot_env/worlds/suites/ \
+        --only campus-easy campus-hard thesis        # the campus's own suites
     corobot worlds check campus-easy                # validate a suite against its world
 """
 
@@ -31,11 +33,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     c.add_argument("--box", type=float, nargs=4, required=True, metavar=("N0", "N1", "E0", "E1"))
     c.add_argument("--origin-margin", type=float, default=10.0, help="m around the box")
     c.add_argument("--out", type=Path, required=True, help="CLOUD.npz to write")
-    s = sub.add_parser("suites", help="generate the campus-easy, campus-hard and thesis suites")
-    s.add_argument("--world", default="freiburg-campus")
+    s = sub.add_parser(
+        "suites",
+        help="generate NAME-easy.json and NAME-hard.json of a world (or, with --only, the "
+        "campus's campus-easy, campus-hard and thesis)",
+    )
+    s.add_argument("--world", default="freiburg-campus", help="shipped world name or path")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", type=Path, default=Path("corobot_env/worlds/suites"))
-    s.add_argument("--only", nargs="*", help="generate only these suites")
+    s.add_argument("--easy", type=int, default=16, metavar="N", help="easy scenarios (16)")
+    s.add_argument("--hard", type=int, default=8, metavar="N", help="hard scenarios (8)")
+    s.add_argument(
+        "--only", nargs="*", help="the campus's own suites: campus-easy, campus-hard, thesis"
+    )
+    s.add_argument(
+        "--corpus", action="store_true", help="also (re)write corpus-easy/-hard.json in --out"
+    )
     k = sub.add_parser("check", help="validate a suite and re-prove its scenarios")
     k.add_argument("suite", help="shipped suite name or path")
 
@@ -88,6 +101,8 @@ def _build(args: argparse.Namespace) -> int:
     print(f"extent     N {lo[0]:.1f}..{hi[0]:.1f} m, E {lo[1]:.1f}..{hi[1]:.1f} m")
     print(f"occupied   {int(world.truth.occupied.sum())} cells; free {int(world.free.sum())} cells")
     print(f"source     {m.n_points} returns of {m.n_scans} scans; origin {m.origin_lla}")
+    for line in m.readings.get("lines", ()):
+        print(f"readings   {line}")
     print(f"time       {elapsed:.2f} s (build or cache load)")
     if args.save:
         world.save(args.save)
@@ -123,12 +138,29 @@ def _crop(args: argparse.Namespace) -> int:
 
 
 def _suites(args: argparse.Namespace) -> int:
-    from corobot_env.worlds.generate import generate_suites
+    if args.only is not None:
+        from corobot_env.worlds.generate import generate_suites
 
-    for path, suite in generate_suites(args.world, args.seed, args.out, only=args.only):
-        n_train = len(suite.split("train"))
-        n_test = len(suite.split("test"))
-        print(f"wrote {path}: {n_train} train + {n_test} test scenarios")
+        for path, suite in generate_suites(args.world, args.seed, args.out, only=args.only):
+            n_train = len(suite.split("train"))
+            n_test = len(suite.split("test"))
+            print(f"wrote {path}: {n_train} train + {n_test} test scenarios")
+        return 0
+    from corobot_env.worlds.world_suites import world_suites, write_corpus_suites
+
+    for written, found in world_suites(
+        args.world, args.out, n_easy=args.easy, n_hard=args.hard, seed=args.seed
+    ):
+        got = len(found.scenarios)
+        if written is None:
+            print(f"found no {found.kind} scenario in {found.draws} draws: none written")
+            continue
+        n_test = sum(s.split == "test" for s in found.scenarios)
+        fewer = f" (only {got} of the {found.asked} asked)" if got < found.asked else ""
+        print(f"wrote {written}: {got - n_test} train + {n_test} test scenarios{fewer}")
+    if args.corpus:
+        for path in write_corpus_suites(args.out):
+            print(f"wrote {path}")
     return 0
 
 

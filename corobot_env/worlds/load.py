@@ -73,6 +73,8 @@ class WorldParams:
             shipped anchor of a shipped log, else not geo-referenced).
         prior_isolevel: isolevel of the prior map, m (None: the terrain's default).
         prior_min_cell_m: smallest prior-map cell, m (None: the terrain's default).
+        max_range_m: a log's no-return threshold, m (readings at or above it are no return;
+            None: learnt from the log's readings, see ``corobot_env.fusion.read_log``).
     """
 
     resolution_m: float = 0.05
@@ -85,11 +87,12 @@ class WorldParams:
     anchor: tuple[float, float, float] | None = None
     prior_isolevel: float | None = None
     prior_min_cell_m: float | None = None
+    max_range_m: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("resolution_m", "max_carve_m"):
+        for name in ("resolution_m", "max_carve_m", "max_range_m"):
             value = getattr(self, name)
-            if value is None and name == "max_carve_m":
+            if value is None and name != "resolution_m":
                 continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise WorldError(f"world parameter {name} must be a number > 0, got {value!r}")
@@ -241,7 +244,8 @@ def _cloud_and_range(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # synthetic-stamp notes of planar logs
-            log = read_log(path)
+            options = {} if p.max_range_m is None else {"max_range_m": p.max_range_m}
+            log = read_log(path, **options)
             trajectory = fuse(log, rig, anchor=anchor)
             sensor_range = None if log.scans is None else float(log.scans.range_max)
             return register(log, trajectory, rig), sensor_range
@@ -290,7 +294,10 @@ def build_world(
         keep &= (pts[:, 0] >= n0) & (pts[:, 0] <= n1) & (pts[:, 1] >= e0) & (pts[:, 1] <= e1)
     obstacle = keep & truth.obstacle_mask(cloud.points, origins, p.band_m)
     if not obstacle.any():
-        raise WorldError(f"world {name}: no return inside the height band {p.band_m} m and crop")
+        why = "; ".join(cloud.readings.get("lines", ())) or f"{cloud.n_points} returns in all"
+        raise WorldError(
+            f"world {name}: no return inside the height band {p.band_m} m and crop ({why})"
+        )
     ne = cloud.points[:, :2]
     if p.crop_ne is None:
         lo = np.minimum(ne[obstacle].min(axis=0), origins[keep, :2].min(axis=0)) - p.margin_m
@@ -331,6 +338,7 @@ def build_world(
         n_scans=int(used.size),
         sensor_range_m=sensor_range_m,
         carve_range_m=None if math.isinf(carve) else carve,
+        readings=json.loads(json.dumps(cloud.readings)),
     )
     return World(grid, squared_cells(occupied | ~free), cloud.scan_origin[used, :2].copy(), meta)
 

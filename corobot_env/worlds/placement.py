@@ -65,7 +65,7 @@ def complete_start_goal(
     if start is not None and goal is not None:
         return start, goal
     if start is None and goal is None:
-        return draw_start_goal(world, rng, inflation_m, distance_m)
+        return _draw_on_both_maps(world, rng, inflation_m, distance_m)
     anchor: F64 = start[:2] if start is not None else goal  # type: ignore[assignment]
     other = draw_partner(world, rng, inflation_m, distance_m, anchor)
     if other is None:
@@ -76,6 +76,33 @@ def complete_start_goal(
     if start is None:
         return np.append(other, rng.uniform(-math.pi, math.pi)), anchor
     return start, other
+
+
+#: Random pairs drawn on the truth before giving up on one also open on the prior map.
+PRIOR_TRIES = 50
+
+
+def _draw_on_both_maps(
+    world: World, rng: np.random.Generator, inflation_m: float, distance_m: tuple[float, float]
+) -> tuple[F64, F64]:
+    """A random pair reachable on the truth and on the prior map the planners get.
+
+    On the prior (:class:`~.prior_reach.PriorGrid`) both ends must be connected at
+    ``inflation_m`` + the grid's slack, so a planner keeping footprint + d_s from the map can
+    leave the start and reach the goal.
+    """
+    from corobot_env.worlds.prior_reach import PRIOR_SLACK_M, PriorGrid
+
+    grid = PriorGrid.of(world)
+    for _ in range(PRIOR_TRIES):
+        start, goal = draw_start_goal(world, rng, inflation_m, distance_m)
+        if grid.connected(start[:2], goal, inflation_m + PRIOR_SLACK_M):
+            return start, goal
+    raise WorldError(
+        f"world {world.meta.name}: no random start/goal pair {distance_m[0]}–{distance_m[1]} m "
+        f"apart open on both the truth and the prior map (margin {inflation_m:.2f} m) in "
+        f"{PRIOR_TRIES} draws"
+    )
 
 
 def as_scenario(scenario: Any, suite: Suite | None, world_hash: str) -> Scenario:

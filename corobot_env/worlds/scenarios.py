@@ -21,6 +21,7 @@ the top level, where the generator records its seed and parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -170,8 +171,21 @@ def load_suite(name_or_path: str | os.PathLike[str], *, check_world: bool = Fals
     except (OSError, json.JSONDecodeError) as exc:
         raise WorldError(f"suite {path}: not readable JSON ({exc})") from exc
     suite = parse_suite(data, name=path.stem, where=str(path))
+    suite = _resolve_world(suite, path)
     if check_world:
         check_world_hash(suite)
+    return suite
+
+
+def _resolve_world(suite: Suite, path: Path) -> Suite:
+    """A world named by a path relative to the suite file is read from there (any cwd)."""
+    from corobot_env.worlds.load import SHIPPED_WORLDS
+
+    if suite.world in SHIPPED_WORLDS or Path(suite.world).is_absolute():
+        return suite
+    beside = path.parent / suite.world
+    if beside.exists():
+        return dataclasses.replace(suite, world=str(beside.resolve()))
     return suite
 
 
