@@ -84,7 +84,7 @@ def test_crop_keeps_only_returns_in_the_box() -> None:
 
 @pytest.mark.parametrize("bad", ["no-such-world", "/no/such/file.npz"])
 def test_unknown_worlds_raise_naming_the_shipped_ones(bad: str) -> None:
-    with pytest.raises(WorldError, match="freiburg-campus, small-test"):
+    with pytest.raises(WorldError, match="csail, fhw, fr079, fr101, freiburg-campus"):
         load_world(bad)
 
 
@@ -124,8 +124,10 @@ def test_the_prior_map_is_the_implicit_terrain_of_the_same_cloud(
     occ = np.argwhere(small_world.truth.occupied)[:50]
     ne = small_world.truth.origin_ne + (occ + 0.5) * small_world.resolution_m
     pts = np.column_stack([ne, np.zeros(len(ne))])
-    # Raw returns lie on or inside the isosurface (distance ≤ 0 there, the isolevel inflates).
-    assert np.all(prior.distance(pts) <= 0.0)
+    # A planner's clearance is measured from the returns (within one 0.1 m cell), not from the
+    # isosurface the isolevel puts 0.3 m outside them (which shapes only the mesh).
+    assert np.all(prior.distance(pts) <= 0.071)
+    assert prior.isolevel == 0.0 and prior.params.isolevel == 0.3
     again = load_world("small-test").prior()  # a new World object: from the disk cache
     assert np.allclose(again.distance(pts), prior.distance(pts))
     # A saved world rebuilds its prior from its source; once the source is gone, it cannot.

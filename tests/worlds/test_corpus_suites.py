@@ -1,0 +1,114 @@
+"""Worlds true indoors (prior clearance from the returns) and suites of any world."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from corobot_env.data import shipped_log_path
+from corobot_env.terrain.terrain import ImplicitTerrain
+from corobot_env.worlds import WorldError, load_suite, load_world
+from corobot_env.worlds import world_suites as ws
+from corobot_env.worlds.generate import inflation_m, prior_margin_m
+from corobot_env.worlds.passages import NARROW_GAP_M, narrowest_gap_m
+from corobot_env.worlds.prior_reach import PriorGrid
+
+
+def _wall(n0: float, n1: float, e: float) -> np.ndarray:
+    n = np.arange(n0, n1, 0.02)
+    return np.stack([n, np.full_like(n, e), np.zeros_like(n)], axis=-1)
+
+
+def test_a_corridor_and_a_door_keep_the_robots_margin_on_the_prior() -> None:
+    # a 1.2 m corridor (walls at E = ±0.6 m) ending in a wall with a 1.0 m door at N = 6 m
+    door = np.concatenate(
+        [_wall(-3.0, -0.5, 6.0)[:, [1, 0, 2]], _wall(0.5, 3.0, 6.0)[:, [1, 0, 2]]]
+    )
+    pts = np.concatenate([_wall(-2.0, 6.0, -0.6), _wall(-2.0, 6.0, 0.6), door])
+    terrain = ImplicitTerrain.build(pts, min_cell_m=0.1)
+    view = terrain.clearance_view()
+    centre = np.array([[n, 0.0, 0.0] for n in np.arange(0.0, 5.0, 0.25)])
+    np.testing.assert_allclose(view.distance(centre), 0.6, atol=0.071)  # one cell
+    door_centre = np.array([[6.0, 0.0, 0.0]])
+    assert view.distance(door_centre)[0] == pytest.approx(0.5, abs=0.071)
+    # footprint + d_s + the lattice slack fits through both; the isosurface alone would not
+    assert np.all(view.is_free(centre, prior_margin_m()))
+    assert view.is_free(door_centre, inflation_m())[0]
+    assert not np.any(terrain.is_free(centre, prior_margin_m()))
+    assert terrain.isolevel == 0.3 and view.isolevel == 0.0
+    assert view.params.isolevel == 0.3  # the mesh keeps the thesis's isolevel
+    with pytest.raises(Exception, match="read-only"):
+        view.insert(pts)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["aces", "csail"])
+def test_real_doors_and_corridors_are_open_on_the_prior(name: str) -> None:
+    world = load_world(name)
+    suite = load_suite(f"{name}-hard", check_world=True)
+    grid = PriorGrid.of(world)
+    from corobot_env.worlds.generate import prove
+
+    for s in suite.scenarios:
+        proof = prove(world, suite.inflation_m, s.start[:2], s.goal)
+        assert proof is not None
+        assert narrowest_gap_m(world, proof.cells, s.start[:2], s.goal) < NARROW_GAP_M
+        assert grid.connected(s.start[:2], s.goal, prior_margin_m())
+
+
+def test_shipped_corpus_suites_list_every_world() -> None:
+    for kind in ("easy", "hard"):
+        name, members = ws.load_suites(f"corpus-{kind}")
+        assert name == f"corpus-{kind}"
+        worlds = [m.world for m in members]
+        assert worlds[0] == "freiburg-campus" and "csail" in worlds and len(worlds) == 10
+        assert all(s.split == "test" for m in members for s in m.scenarios)
+        assert ws.is_corpus(f"corpus-{kind}") and not ws.is_corpus(f"csail-{kind}")
+
+
+def test_prefix_and_world_reference(tmp_path: Path) -> None:
+    assert ws.suite_prefix("freiburg-campus") == "campus"
+    assert ws.suite_prefix("csail") == "csail"
+    assert ws.suite_prefix("/x/y/lab3.log.gz") == "lab3"
+    assert ws.world_reference("csail", tmp_path) == "csail"
+    log = tmp_path / "logs" / "lab3.log"
+    log.parent.mkdir()
+    log.write_text("")
+    assert ws.world_reference(str(log), tmp_path / "out") == "../logs/lab3.log"
+
+
+def test_no_scenario_is_an_error_saying_why(monkeypatch: pytest.MonkeyPatch) -> None:
+    def nothing(world: object, rng: object, kind: str, n: int) -> ws.Found:
+        return ws.Found(kind, n, [], 123)
+
+    monkeypatch.setattr(ws, "find_scenarios", nothing)
+    with pytest.raises(WorldError, match=r"no easy or hard scenario found in 246 drawn pairs"):
+        ws.world_suites("small-test", "/tmp/unused-corpus-suites", n_easy=2, n_hard=1)
+
+
+@pytest.mark.slow
+def test_suites_of_a_foreign_log_load_from_any_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a log passed as a path, not a name: nothing may depend on the shipped names
+    foreign = tmp_path / "logs" / "lab.log.gz"
+    foreign.parent.mkdir()
+    shutil.copy(shipped_log_path("seattle"), foreign)
+    out = tmp_path / "suites"
+    written = ws.world_suites(str(foreign), out, n_easy=3, n_hard=40, seed=1)
+    easy_path, easy = written[0]
+    hard_path, hard = written[1]
+    assert easy_path == out / "lab-easy.json" and len(easy.scenarios) == 3
+    assert hard_path == out / "lab-hard.json" and 0 < len(hard.scenarios) < 40  # fewer: kept
+    data = json.loads(easy_path.read_text())
+    assert data["world"] == "../logs/lab.log.gz"
+    monkeypatch.chdir(tmp_path.parent)
+    suite = load_suite(easy_path, check_world=True)  # relative to the suite file
+    assert Path(suite.world) == foreign.resolve()
+    assert suite.split("test") and suite.split("train")
+    assert all(math.isfinite(s.shortest_m) for s in suite.scenarios)
