@@ -20,6 +20,7 @@ import argparse
 import json
 import shlex
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -95,54 +96,72 @@ def _episodes(suite: Any, split: str, n: int | None, seed0: int) -> list[tuple[A
 def run(args: argparse.Namespace) -> int:
     """Evaluate and write the outputs; returns the exit status."""
     from corobot_env.baselines.rl.envs import load_suite
+    from corobot_env.baselines.rl.errors import RLError
     from corobot_env.evaluation import report
     from corobot_env.evaluation.bench import make_corobot_env
     from corobot_env.evaluation.episode import run_episode
+    from corobot_env.worlds import WorldError
+    from corobot_env.worlds.world_suites import is_corpus, load_suites
 
-    suite = load_suite(args.suite)
-    episodes = _episodes(suite, args.split, args.episodes, args.seed0)
+    if is_corpus(args.suite):  # a corpus suite: each member's test split on its own world
+        try:
+            suite_name, suites = load_suites(args.suite)
+        except WorldError as exc:
+            raise RLError(f"suite: {exc}") from exc
+    else:
+        suites = [load_suite(args.suite)]
+        suite_name = suites[0].name
+    plan = [(s, _episodes(s, args.split, args.episodes, args.seed0)) for s in suites]
+    total = sum(len(e) for _, e in plan)
     env_kw = {"max_episode_steps": args.max_steps} if args.max_steps else {}
-    env = make_corobot_env(suite.world, **env_kw)
+    env = make_corobot_env(suites[0].world, **env_kw)
     policy, name, loaded = make_policy(args.policy, env)
-    print(
-        f"corobot eval: {name} on {suite.name} ({args.split}), {len(episodes)} episodes", flush=True
-    )
+    print(f"corobot eval: {name} on {suite_name} ({args.split}), {total} episodes", flush=True)
     t0 = time.perf_counter()
     results = []
-    for k, (sc, seed) in enumerate(episodes):
-        results.append(
-            run_episode(
-                env,
-                policy,
-                sc,
-                seed,
-                map_access=suite.map_access,
-                policy_name=name,
-                suite=suite.name,
+    for suite, episodes in plan:
+        if suite is not suites[0] and suite.world != suites[suites.index(suite) - 1].world:
+            env.close()
+            env = make_corobot_env(suite.world, **env_kw)
+        for sc, seed in episodes:
+            results.append(
+                run_episode(
+                    env,
+                    policy,
+                    sc,
+                    seed,
+                    map_access=suite.map_access,
+                    policy_name=name,
+                    suite=suite.name,
+                )
             )
-        )
-        r = results[-1]
-        end = (
-            "success"
-            if r.success
-            else "collision"
-            if r.collision
-            else ("left map" if r.left_map else "timeout")
-        )
-        print(
-            f"  {k + 1}/{len(episodes)} {sc.id} seed {seed}: {end} ({r.time_s:.1f} s)", flush=True
-        )
+            r = results[-1]
+            end = (
+                "success"
+                if r.success
+                else "collision"
+                if r.collision
+                else ("left map" if r.left_map else "timeout")
+            )
+            print(
+                f"  {len(results)}/{total} {suite.name} {sc.id} seed {seed}: {end} "
+                f"({r.time_s:.1f} s)",
+                flush=True,
+            )
     env.close()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     report.write_episodes(results, out / "episodes.csv")
     summary = report.summarize(results)
+    if len(suites) > 1:  # then one row over every member suite, the headline
+        summary = [*report.summarize([replace(r, suite=suite_name) for r in results]), *summary]
     report.write_csv(summary, out / "summary.csv")
     doc = {
         "command": _command(args),
         "policy": name,
         **loaded,
-        "suite": suite.name,
+        "suite": suite_name,
+        "members": [m.name for m in suites] if len(suites) > 1 else None,
         "split": args.split,
         "episodes": len(results),
         "successes": sum(r.success for r in results),

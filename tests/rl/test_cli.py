@@ -75,3 +75,18 @@ def test_bad_input_is_one_clear_line(
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
+
+
+def test_eval_runs_a_corpus_suite_member_by_member(tiny_suite: Path, tmp_path: Path) -> None:
+    corpus = tiny_suite.parent / "mini-corpus.json"  # members relative to the corpus file
+    corpus.write_text(json.dumps({"corpus": [tiny_suite.name, tiny_suite.name], "split": "test"}))
+    out = tmp_path / "eval"
+    args = ["eval", "--policy", "apf", "--suite", str(corpus), "--episodes", "1",
+            "--max-steps", "20", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    with open(out / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 2 and {r["suite"] for r in rows} == {"tiny"}
+    doc = json.loads((out / "eval.json").read_text())
+    assert doc["suite"] == "mini-corpus" and doc["members"] == ["tiny", "tiny"]
+    assert doc["summary"]["suite"] == "mini-corpus" and doc["summary"]["episodes"] == 2
