@@ -25,6 +25,7 @@ from corobot_env.worlds import cache, truth
 from corobot_env.worlds.errors import WorldError
 from corobot_env.worlds.grid import OccupancyGrid2D
 from corobot_env.worlds.sources import (
+    CORPUS_WORLDS,
     SHIPPED_WORLDS,
     SMALL_TEST_BOX,
     WorldParams,
@@ -40,6 +41,8 @@ from corobot_env.worlds.world import World, WorldMeta, distance_field, squared_c
 
 #: What this module defines, and the names of :mod:`.sources` it re-exports (older imports).
 __all__ = [
+    "CORPUS_WORLDS",
+    "MAX_WORLD_CELLS",
     "SHIPPED_WORLDS",
     "SMALL_TEST_BOX",
     "WorldParams",
@@ -53,6 +56,8 @@ __all__ = [
 #: Worlds already loaded in this process, by cache entry (envs of one process share them; the
 #: arrays are read-only).
 _LOADED: weakref.WeakValueDictionary[str, World] = weakref.WeakValueDictionary()
+#: Largest truth grid built, cells (about 16 bytes each across the truth's arrays: 1.9 GiB).
+MAX_WORLD_CELLS = 120_000_000
 
 
 def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
@@ -135,7 +140,10 @@ def build_world(
         keep &= (pts[:, 0] >= n0) & (pts[:, 0] <= n1) & (pts[:, 1] >= e0) & (pts[:, 1] <= e1)
     obstacle = keep & truth.obstacle_mask(cloud.points, origins, p.band_m)
     if not obstacle.any():
-        raise WorldError(f"world {name}: no return inside the height band {p.band_m} m and crop")
+        why = "; ".join(cloud.readings.get("lines", ())) or f"{cloud.n_points} returns in all"
+        raise WorldError(
+            f"world {name}: no return inside the height band {p.band_m} m and crop ({why})"
+        )
     ne = cloud.points[:, :2]
     if p.crop_ne is None:
         lo = np.minimum(ne[obstacle].min(axis=0), origins[keep, :2].min(axis=0)) - p.margin_m
@@ -144,6 +152,14 @@ def build_world(
         lo = np.array([p.crop_ne[0], p.crop_ne[2]])
         hi = np.array([p.crop_ne[1], p.crop_ne[3]]) - 0.5 * p.resolution_m
     raster = truth.Raster.covering(lo, hi, p.resolution_m)
+    cells = int(np.prod(raster.shape))
+    if cells > MAX_WORLD_CELLS:  # ~16 bytes a cell across the truth's arrays
+        size = (hi - lo).round(1).tolist()
+        raise WorldError(
+            f"world {name}: its data span {size[0]} m × {size[1]} m, {cells:,} cells of "
+            f"{p.resolution_m} m (more than {MAX_WORLD_CELLS:,}, ~{16 * cells / 2**30:.1f} GiB); "
+            "pass a coarser resolution_m or a crop_ne box"
+        )
     occupied = truth.rasterize(raster, ne[obstacle])
     carve = carve_range_m(p, sensor_range_m)
     carved = truth.carve_free(raster, origins[keep, :2], ne[keep], carve)
@@ -168,6 +184,7 @@ def build_world(
         n_scans=int(used.size),
         sensor_range_m=sensor_range_m,
         carve_range_m=None if math.isinf(carve) else carve,
+        readings=json.loads(json.dumps(cloud.readings)),
     )
     return World(grid, squared_cells(occupied | ~free), cloud.scan_origin[used, :2].copy(), meta)
 
