@@ -13,12 +13,10 @@ import argparse
 import sys
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
+from corobot_env.core.errors import CorobotError
+from corobot_env.core.figures import new_figure
 from corobot_env.worlds.generate import inflation_m
 from corobot_env.worlds.load import CORPUS_WORLDS, load_world
 from corobot_env.worlds.prior_reach import PriorGrid
@@ -33,7 +31,8 @@ def render(name: str, out_dir: Path) -> Path:
     img[g.occupied] = 0.0
     prior = PriorGrid.of(world)
     clear = np.where(np.isfinite(prior.distance_m), prior.distance_m, np.nan)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 6 * max(0.4, (n1 - n0) / (e1 - e0))))
+    fig = new_figure(CorobotError, figsize=(12, 6 * max(0.4, (n1 - n0) / (e1 - e0))))
+    axes = fig.subplots(1, 2)
     ext = (e0, e1, n0, n1)
     axes[0].imshow(img, origin="lower", extent=ext, cmap="gray", vmin=0, vmax=1)
     axes[0].set_title(f"{name}: truth ({g.shape[0]}×{g.shape[1]} cells of {g.resolution_m} m)")
@@ -50,7 +49,6 @@ def render(name: str, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{name}.png"
     fig.savefig(path, dpi=80)
-    plt.close(fig)
     return path
 
 
