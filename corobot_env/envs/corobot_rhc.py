@@ -558,7 +558,7 @@ def _load_world(name: Any, params: dict[str, Any]) -> World:
         raise EnvError(f"Corobot-RHC-v0: world: {exc}") from exc
 
 
-def _load_suite(name: str | None) -> Any:
+def _load_suite(name: str | None) -> Suite | None:
     if name is None:
         return None
     from corobot_env.worlds import load_suite

@@ -20,6 +20,7 @@ from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import Progress, execute
 
 if TYPE_CHECKING:
+    from corobot_env.worlds.grid import OccupancyGrid2D
     from corobot_env.worlds.scenarios import Suite
 
 
@@ -143,7 +144,8 @@ def run_bench(
     return execute(run_task, list(tasks), executor=executor, **kwargs)
 
 
-def world_truth(task: EpisodeTask) -> Any:
+def world_truth(task: EpisodeTask) -> OccupancyGrid2D:
     """The truth grid of a task's world (for plots), from an env built in this process."""
     env = _env_for(task)
-    return env.unwrapped.world.truth
+    truth: OccupancyGrid2D = env.unwrapped.world.truth
+    return truth

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import InitVar, dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -39,6 +39,8 @@ BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 
 __all__ = ["OccupancyGrid2D"]
+
+_T = TypeVar("_T")
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -120,17 +122,16 @@ class OccupancyGrid2D:
             object.__setattr__(self, key, value)
         object.__setattr__(self, "_cache", {})
 
-    def cached(self, key: str, build: Callable[[], Any]) -> Any:
+    def cached(self, key: str, build: Callable[[], _T]) -> _T:
         """Return the derived table ``key``, building it with ``build()`` on first use.
 
         For the models that read this grid (distance field, ray-caster tables, contact
         shapes): each is built once per grid object and dropped when the grid is pickled.
         """
-        try:
-            return self._cache[key]
-        except KeyError:
-            value = self._cache[key] = build()
-            return value
+        if key not in self._cache:
+            self._cache[key] = build()
+        value: _T = self._cache[key]
+        return value
 
     @property
     def distance_m(self) -> npt.NDArray[np.float32]:
