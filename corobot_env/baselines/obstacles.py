@@ -62,7 +62,9 @@ class ObstacleFieldParams:
         raise NotImplementedError
 
 
-def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[str, ...]) -> None:
+def _check(
+    cls_name: str, params: ObstacleFieldParams, positive: tuple[str, ...], nonneg: tuple[str, ...]
+) -> None:
     """Raise :class:`BaselineError` naming the first field that is not finite and > 0 / ≥ 0."""
     for name in positive:
         value = getattr(params, name)
@@ -72,9 +74,8 @@ def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[
         value = getattr(params, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
             raise BaselineError(f"{cls_name}.{name}={value!r} must be a finite number ≥ 0")
-    localize = getattr(params, "localize", "none")
-    if localize not in LOCALIZE:
-        raise BaselineError(f"{cls_name}.localize={localize!r} must be one of {LOCALIZE}")
+    if params.localize not in LOCALIZE:
+        raise BaselineError(f"{cls_name}.localize={params.localize!r} must be one of {LOCALIZE}")
 
 
 def vehicle_params(context: PolicyContext) -> DiffDriveParams:
