@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -130,7 +131,7 @@ class EnvConfig:
             elif value is not None and not isinstance(value, kind):
                 raise EnvError(f"Corobot-RHC-v0: {key} must be a {kind.__name__} or a dict")
         if "goal_distance_m" in fixed:
-            fixed["goal_distance_m"] = tuple(fixed["goal_distance_m"])
+            fixed["goal_distance_m"] = _pair(fixed["goal_distance_m"], "goal_distance_m")
         try:
             return cls(**fixed)
         except (TypeError, ValueError) as exc:
@@ -280,10 +281,7 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
     ) -> tuple[dict[str, F32], dict[str, Any]]:
         """Start an episode (see the class docstring, "Starting State")."""
         super().reset(seed=seed)
-        opts = dict(options or {})
-        unknown = sorted(set(opts) - RESET_OPTIONS)
-        if unknown:
-            raise EnvError(f"reset: unknown options {unknown}; allowed: {sorted(RESET_OPTIONS)}")
+        opts = check_reset_options(options)
         if opts.get("world") is not None:
             self.world = _load_world(opts["world"], self.config.world_params)
             self._top = None
@@ -309,7 +307,7 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
         """Advance one control period (see the class docstring, "Dynamics")."""
         if not self._has_state:
             raise EnvError("step: call reset() before step()")
-        a = _check_action(action)
+        a = check_action(action)
         dt = self._period_ns * 1e-9
         cmd = action_to_wheel_speeds(a, self.config.drive)
         self._wheels = apply_wheel_limits(cmd, self._wheels, dt, self.config.drive)
@@ -517,16 +515,64 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
 _TERMS = ("progress", "goal", "collision", "time", "effort")
 
 
-def _check_action(action: npt.ArrayLike) -> F64:
+def check_action(action: Any, n: int = 1) -> F64:
+    """An action (or ``n`` stacked actions) validated exactly, clipped to [−1, 1], float64.
+
+    Accepted: a real numeric array of shape (2,) when ``n == 1`` or (n, 2) for a batch (a list
+    or tuple of numbers counts); shapes such as (1, 2) or (2, 1), complex, boolean, string or
+    object values and NaN/inf raise :class:`EnvError` naming what is wrong. Batched envs call
+    this with ``n`` = their number of envs.
+    """
+    want = (2,) if n == 1 else (n, 2)
+    if isinstance(action, (str, bytes)):
+        raise EnvError(f"step: action must be numbers (left, right), got {action!r}")
     try:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        raw = np.asarray(action)
     except (TypeError, ValueError) as exc:
-        raise EnvError(f"step: action must be 2 numbers (left, right), got {action!r}") from exc
-    if a.shape != (2,):
-        raise EnvError(f"step: action must have shape (2,) (left, right), got shape {a.shape}")
+        raise EnvError(f"step: action must be numbers (left, right), got {action!r}") from exc
+    if raw.dtype.kind not in "iuf":
+        raise EnvError(
+            f"step: action must be real numbers (an int or float array), got dtype {raw.dtype}"
+        )
+    if raw.shape != want:
+        raise EnvError(f"step: action must have shape {want} (left, right), got {raw.shape}")
+    a = raw.astype(np.float64)
     if not np.isfinite(a).all():
         raise EnvError(f"step: action {a.tolist()} contains NaN or inf; actions must be finite")
     return np.minimum(np.maximum(a, -1.0), 1.0)
+
+
+def check_reset_options(options: Any) -> dict[str, Any]:
+    """``reset(options=…)`` as a dict, validated: raises :class:`EnvError` naming a bad one.
+
+    Allowed keys: ``start`` ([N, E] or [N, E, yaw] m, m, rad), ``goal`` ([N, E] m), ``world``
+    (a name or path string, or a World) and ``scenario`` (a Scenario, its dict, or an id).
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise EnvError(f"reset: options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in set(options) - RESET_OPTIONS)
+    if unknown:
+        raise EnvError(f"reset: unknown options {unknown}; allowed: {sorted(RESET_OPTIONS)}")
+    world = options.get("world")
+    if world is not None and not isinstance(world, (str, os.PathLike, World)):
+        raise EnvError(f"reset: options['world'] must be a world name or path, got {world!r}")
+    scenario = options.get("scenario")
+    if scenario is not None and (isinstance(scenario, (int, float, bytes)) or not scenario):
+        raise EnvError(f"reset: options['scenario'] must be a Scenario or an id, got {scenario!r}")
+    return dict(options)
+
+
+def _pair(value: Any, what: str) -> tuple[float, float]:
+    """A (min, max) pair of finite floats, or :class:`EnvError` naming ``what``."""
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise EnvError(f"Corobot-RHC-v0: {what} must be (min, max), got {value!r}") from exc
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise EnvError(f"Corobot-RHC-v0: {what} must be finite, got {value!r}")
+    return (lo, hi)
 
 
 def _vector(value: Any, what: str, sizes: tuple[int, ...]) -> F64:
