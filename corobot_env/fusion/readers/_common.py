@@ -101,7 +101,9 @@ def read_lines(path: Path, issues: Issues) -> Iterator[tuple[int, str]]:
 
     Bytes that are not UTF-8 are replaced (so such lines fail to parse, as they should). A
     truncated or corrupt gzip stream ends the iteration with an issue; the lines read before
-    it are kept.
+    it are kept. A last line without a line end is a record cut mid-write (a killed logger, a
+    full disk): it is dropped with a ``truncated`` issue rather than read as a shorter value
+    (``5.5`` cut to ``5``).
     """
     check_file(path)
     lineno = 0
@@ -109,6 +111,9 @@ def read_lines(path: Path, issues: Issues) -> Iterator[tuple[int, str]]:
         opener = gzip.open if is_gzip(path) else open
         with opener(path, "rt", encoding="utf-8", errors="replace") as fh:
             for lineno, text in enumerate(fh, start=1):
+                if not text.endswith(("\n", "\r")):
+                    issues.add(f"line {lineno}", "last line has no line end (cut?)", "truncated")
+                    return
                 yield lineno, text
     except (EOFError, gzip.BadGzipFile, zlib.error) as exc:
         issues.add(f"line {lineno + 1}", f"file truncated or corrupt ({exc})", "truncated")

@@ -117,6 +117,8 @@ def time_to_ns(text: str, ns_per_unit: int) -> int:
         value = float(s)
         if not math.isfinite(value):
             raise ValueError(f"time {text!r} is not finite")
+        if abs(value) * ns_per_unit >= 2.0**63:
+            raise ValueError(f"time {text!r} is outside the int64 ns range")
         return _int64(round(value * ns_per_unit), text)
     digits = len(str(ns_per_unit)) - 1
     frac = (fp + "0" * digits)[:digits]

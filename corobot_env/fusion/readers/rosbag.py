@@ -77,6 +77,22 @@ def _open(path: Path) -> Any:
     return reader
 
 
+def _msgcount(conn: Any) -> int:
+    """A connection's message count as the bag's metadata states it (0 when not a count).
+
+    Only used to rank topics of one type; a ``metadata.yaml`` with ``message_count: lots`` or
+    ``1e3`` must not end the read.
+    """
+    value = getattr(conn, "msgcount", 0)
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        return 0
+    try:
+        count = int(value)
+    except (TypeError, ValueError, OverflowError):
+        return 0
+    return max(count, 0)
+
+
 def _choose_topics(
     reader: Any, topics: Mapping[str, str | None] | None, source: str
 ) -> tuple[dict[str, str], dict[str, list[str]]]:
@@ -85,7 +101,7 @@ def _choose_topics(
     count: dict[str, int] = {}
     types: dict[str, str] = {}
     for c in conns:
-        count[c.topic] = count.get(c.topic, 0) + int(c.msgcount)
+        count[c.topic] = count.get(c.topic, 0) + _msgcount(c)
         types[c.topic] = c.msgtype
     present = ", ".join(f"{t} ({types[t]})" for t in sorted(types)) or "none"
     asked = dict(topics or {})
