@@ -15,6 +15,7 @@ from typing import Any
 from corobot_env.core.errors import CorobotError
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.readers._common import GZIP_MAGIC
+from corobot_env.fusion.readers.bounds import enforce_bounds
 from corobot_env.fusion.types import SensorLog
 
 #: format → (module, reader function).
@@ -53,7 +54,9 @@ def read_log(path: str | Path, format: str | None = None, **options: Any) -> Sen
             NMEA, ``max_range_m=`` for CARMEN, ``strict=True`` for any).
 
     Returns:
-        The :class:`SensorLog`: stamps int64 ns sorted, SI units, radians, NED/FRD conventions.
+        The :class:`SensorLog`: stamps int64 ns sorted, SI units, radians, NED/FRD conventions,
+        every value within physical bounds (:mod:`.readers.bounds`: a record outside them is
+        dropped and counted under ``skipped["out_of_bounds"]``).
 
     Raises:
         LogError: the path does not exist, the format is unknown, an option is not the
@@ -74,7 +77,7 @@ def read_log(path: str | Path, format: str | None = None, **options: Any) -> Sen
     except TypeError as exc:
         raise LogError(f"{resolved}: bad option for the {fmt} reader: {exc}") from exc
     log: SensorLog = reader(resolved, **options)
-    return log
+    return enforce_bounds(log, strict=bool(options.get("strict", False)))
 
 
 def _normalise(fmt: str) -> str:

@@ -42,6 +42,7 @@ class BagSpec:
     zero_stamps: bool = False
     shuffle_gps: bool = False
     corrupt_gps_index: int | None = None
+    huge_altitude_index: int | None = None  # this NavSatFix claims 3.8e156 m (a flipped bit)
     extra_gps_topic: bool = True
 
 
@@ -67,7 +68,7 @@ def _navsat(ts: Any, h: Any, i: int, spec: BagSpec) -> Any:
         status=st,
         latitude=48.0 + 1e-5 * i,
         longitude=7.8 - 1e-5 * i,
-        altitude=280.0 + i,
+        altitude=3.8e156 if i == spec.huge_altitude_index else 280.0 + i,
         position_covariance=cov,
         position_covariance_type=2,
     )
