@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import pickle
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -169,8 +169,8 @@ class SB3Policy:
 
     Args:
         model: anything with ``predict(obs, deterministic=True) -> (action, state)``.
-        vecnormalize: an SB3 ``VecNormalize`` whose ``normalize_obs`` the model was trained
-            with, or None.
+        vecnormalize: anything with the ``normalize_obs`` the model was trained with (an SB3
+            ``VecNormalize`` or :class:`~corobot_env.baselines.rl.obs_stats.ObsStats`), or None.
         deterministic: passed to ``predict``.
     """
 
@@ -182,26 +182,27 @@ class SB3Policy:
 
     @classmethod
     def load(cls, path: str, algo: str = "PPO", vecnormalize_path: str | None = None) -> SB3Policy:
-        """Load a saved SB3 model (and VecNormalize statistics); needs the ``rl`` extra."""
+        """Load a saved model (``STEM.zip`` + ``STEM.json`` + ``STEM.vecnormalize.npz``).
+
+        Goes through :func:`corobot_env.baselines.rl.checkpoints.load_policy`, which runs no
+        code from the files (pickled entries are rebuilt, ``.pkl`` statistics refused);
+        ``vecnormalize_path`` is accepted for compatibility and must be the checkpoint's own
+        statistics file. Needs the ``rl`` extra.
+        """
         try:
-            import stable_baselines3 as sb3
-            from stable_baselines3.common.vec_env import VecNormalize
+            from corobot_env.baselines.rl import checkpoints
         except ImportError as exc:
             raise BaselineError(
                 "SB3Policy.load needs stable-baselines3: pip install 'corobot-env[rl]'"
             ) from exc
-        algo_cls = getattr(sb3, algo, None)
-        if algo_cls is None:
-            raise BaselineError(f"stable-baselines3 has no algorithm {algo!r} (e.g. 'PPO', 'SAC')")
-        model = algo_cls.load(path, device="cpu")
-        vecnorm = None
-        if vecnormalize_path is not None:
-            with open(vecnormalize_path, "rb") as fh:
-                vecnorm = pickle.load(fh)  # what VecNormalize.load does, without a venv
-            if not isinstance(vecnorm, VecNormalize):
-                raise BaselineError(f"{vecnormalize_path} does not hold a VecNormalize")
-            vecnorm.training = False
-        return cls(model, vecnorm)
+        own = checkpoints.vecnormalize_path(checkpoints.stem_of(path))
+        if vecnormalize_path is not None and Path(vecnormalize_path) != own:
+            raise BaselineError(
+                f"SB3Policy.load: statistics {vecnormalize_path} are not the checkpoint's own "
+                f"({own})"
+            )
+        policy: SB3Policy = checkpoints.load_policy(path, algo.lower())
+        return policy
 
     def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
         """Start an episode (a feed-forward SB3 model keeps no episode state)."""

@@ -6,11 +6,10 @@ to the constructor (e.g. ``params=DWAParams(...)``). Modules are imported on fir
 naming one policy never imports the others (nor torch, for ``ppo``).
 
 ``ppo`` loads the shipped stable-baselines3 model (``corobot_env/data/policies/ppo-*.zip``, or
-``corobot_env/data/models/ppo*.zip``; its ``VecNormalize`` statistics ``*.vecnormalize.pkl``
-beside it when there are any), or the model at ``path=…``, through the RL package's checkpoint
-loader when it is installed (layout checks) or :class:`~corobot_env.baselines.policy.SB3Policy`;
-without a model it raises a :class:`~corobot_env.baselines.errors.BaselineError` that says how
-to get one.
+``corobot_env/data/models/ppo*.zip``; its statistics ``*.vecnormalize.npz`` and JSON sidecar
+beside it), or the model at ``path=…``, through the RL package's checkpoint loader (layout
+checks; no code from the files is run); without a model it raises a
+:class:`~corobot_env.baselines.errors.BaselineError` that says how to get one.
 
 >>> sorted(POLICIES)
 ['apf', 'astar-pp', 'dwa', 'ppo', 'rhc']
@@ -57,21 +56,17 @@ def _make_ppo(path: str | None = None, **kwargs: Any) -> Policy:
             f"policy 'ppo': no trained model at {where}; train one with `corobot train` "
             "(needs `pip install 'corobot-env[rl]'`) and pass --policy-arg ppo:path=MODEL.zip"
         )
-    model = models[0]
     try:
-        checkpoints: Any = importlib.import_module("corobot_env.baselines.rl.checkpoints")
-    except ImportError:
-        checkpoints = None
-    if checkpoints is not None:
-        try:
-            policy: Policy = checkpoints.load_policy(model)
-        except CorobotError as exc:
-            raise BaselineError(f"policy 'ppo': {exc}") from exc
-        return policy
-    stats = model.with_name(model.name.removesuffix(".zip") + ".vecnormalize.pkl")
-    from corobot_env.baselines.policy import SB3Policy
-
-    return SB3Policy.load(str(model), vecnormalize_path=str(stats) if stats.is_file() else None)
+        from corobot_env.baselines.rl.checkpoints import load_policy
+    except ImportError as exc:
+        raise BaselineError(
+            "policy 'ppo' needs stable-baselines3: pip install 'corobot-env[rl]'"
+        ) from exc
+    try:
+        policy: Policy = load_policy(models[0])
+    except CorobotError as exc:
+        raise BaselineError(f"policy 'ppo': {exc}") from exc
+    return policy
 
 
 def make_policy(name: str, **kwargs: Any) -> Policy:

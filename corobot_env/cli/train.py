@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         f"({cfg.n_envs} envs, {cfg.vec_env})"
     )
     print(
-        f"wrote {result.model_path} (+ .vecnormalize.pkl, .json)"
+        f"wrote {result.model_path} (+ .vecnormalize.npz, .json)"
         + (f", best {result.best_path}" if result.best_path else "")
         + (f", curve {result.curve_path}" if result.curve_path else "")
     )

@@ -16,9 +16,10 @@ from corobot_env.baselines.rl.layout import digest, env_layout
 def test_shipped_policy_files_are_complete_and_small() -> None:
     model = shipped_policy_path("ppo")
     stem = stem_of(model)
-    for suffix in (".vecnormalize.pkl", ".json", ".curve.png", ".eval.json", ".train.toml"):
+    for suffix in (".vecnormalize.npz", ".json", ".curve.png", ".eval.json", ".train.toml"):
         assert stem.with_name(stem.name + suffix).is_file(), suffix
     assert model.stat().st_size < 400_000  # a small MLP, "a few hundred kB at most"
+    assert not list(model.parent.glob("*.pkl"))  # nothing that would need unpickling
 
 
 def test_shipped_policy_matches_this_env_and_drives_it() -> None:

@@ -39,12 +39,12 @@ def test_ppo_run_writes_model_stats_sidecar_checkpoints_and_curve(ppo_run: tuple
     assert result.steps_per_s > 0
     for name in (
         "ppo.zip",
-        "ppo.vecnormalize.pkl",
+        "ppo.vecnormalize.npz",
         "ppo.json",
         "config.json",
         "curve.png",
         "checkpoints/ppo_1024_steps.zip",
-        "checkpoints/ppo_2048_steps.vecnormalize.pkl",
+        "checkpoints/ppo_2048_steps.vecnormalize.npz",
         "best/ppo.zip",
         "best/ppo.json",
         "eval/evaluations.npz",
@@ -131,7 +131,7 @@ def test_bad_inputs_raise_rl_errors(make_config: Any, tmp_path: Path) -> None:
         read_checkpoint(tmp_path / "missing.zip")
     junk = tmp_path / "junk.zip"
     junk.write_bytes(b"not a zip")
-    with pytest.raises(RLError, match="not a readable stable-baselines3 zip"):
+    with pytest.raises(RLError, match=r"has no sidecar junk\.json"):
         read_checkpoint(junk, "ppo")
     with pytest.raises(RLError, match="unknown algorithm 'dqn'"):
         read_checkpoint(junk, "dqn")

@@ -1,11 +1,13 @@
-"""Saving and loading models: ``STEM.zip`` + ``STEM.vecnormalize.pkl`` + ``STEM.json``.
+"""Saving and loading models: ``STEM.zip`` + ``STEM.vecnormalize.npz`` + ``STEM.json``.
 
 Every model this package writes (final, best, periodic checkpoints, the shipped policy) is three
-files with one stem: the stable-baselines3 zip, its ``VecNormalize`` statistics (pickled, as
-``VecNormalize.save`` writes them) and a JSON sidecar with the algorithm, the observation-layout
-fingerprint (:mod:`.layout`), the full training config, the env arguments, the step count and
-the package versions. The registry's ``ppo`` and ``SB3Policy.load`` read the first two; the
-loaders here also read the sidecar and check the layout against the env first.
+files with one stem: the stable-baselines3 zip, its ``VecNormalize`` statistics (arrays,
+:mod:`.obs_stats`) and a JSON sidecar with the algorithm, the observation-layout fingerprint
+(:mod:`.layout`), the full training config, the env arguments, the step count and the package
+versions. Loading runs no code from the files: the zip's pickled entries are rebuilt from the
+env's spaces and the sidecar's config (:mod:`.safe_load`), weights are read with
+``torch.load(weights_only=True)``, and a ``.pkl`` statistics file is refused with a message
+saying how to convert it. The loaders check the layout against the env first.
 """
 
 from __future__ import annotations
@@ -17,9 +19,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from corobot_env.baselines.rl.config import ALGOS
 from corobot_env.baselines.rl.errors import RLError
 from corobot_env.baselines.rl.layout import check_layout, env_layout, layout_of
+from corobot_env.baselines.rl.obs_stats import load_stats, save_stats
+from corobot_env.baselines.rl.safe_load import custom_objects, refuse_pickle
 
 SIDECAR_FORMAT = "corobot-rl-model/1"
 
@@ -31,7 +37,12 @@ def stem_of(path: str | Path) -> Path:
 
 
 def vecnormalize_path(stem: Path) -> Path:
-    """Where the ``VecNormalize`` statistics of ``stem`` live."""
+    """Where the ``VecNormalize`` statistics of ``stem`` live (``.npz``, :mod:`.obs_stats`)."""
+    return stem.with_name(stem.name + ".vecnormalize.npz")
+
+
+def pickled_stats_path(stem: Path) -> Path:
+    """Where SB3's own (pickled) ``VecNormalize.save`` would have put them: refused on load."""
     return stem.with_name(stem.name + ".vecnormalize.pkl")
 
 
@@ -59,12 +70,12 @@ UNSAVED = ("_last_obs", "_last_original_obs")
 
 
 def save_agent(model: Any, vecnormalize: Any, stem: str | Path, meta: dict[str, Any]) -> Path:
-    """Write ``stem.zip``, ``stem.vecnormalize.pkl`` (if any) and ``stem.json``; returns the zip."""
+    """Write ``stem.zip``, ``stem.vecnormalize.npz`` (if any) and ``stem.json``; returns the zip."""
     stem = stem_of(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     model.save(str(stem) + ".zip", exclude=list(UNSAVED))
     if vecnormalize is not None:
-        vecnormalize.save(str(vecnormalize_path(stem)))
+        save_stats(vecnormalize, vecnormalize_path(stem))
     side = {
         "format": SIDECAR_FORMAT,
         **meta,
@@ -99,24 +110,11 @@ def _find_zip(path: Path, algo: str | None) -> Path:
     return zpath
 
 
-def _zip_layout(zpath: Path) -> dict[str, Any]:
-    """The layout from the zip's own stored observation space (models without a sidecar)."""
-    from stable_baselines3.common.save_util import load_from_zip_file
-
-    try:
-        data, _, _ = load_from_zip_file(zpath, device="cpu")
-    except (zipfile.BadZipFile, ValueError, KeyError, OSError, RuntimeError) as exc:
-        raise RLError(
-            f"checkpoint {zpath} is not a readable stable-baselines3 zip ({exc})"
-        ) from exc
-    if not data or "observation_space" not in data:
-        raise RLError(f"checkpoint {zpath} stores no observation space")
-    fx = (data.get("policy_kwargs") or {}).get("features_extractor_kwargs")
-    return layout_of(data["observation_space"], features=fx)
-
-
 def read_checkpoint(path: str | Path, algo: str | None = None) -> Checkpoint:
-    """Locate a model's files and read its sidecar (or, lacking one, the zip's own space).
+    """Locate a model's files and read its sidecar.
+
+    The sidecar is required: the zip's own observation space and policy settings are pickles,
+    which are never loaded (:mod:`.safe_load`).
 
     Args:
         path: ``STEM.zip``, ``STEM`` or a run folder holding ``ppo.zip`` / ``sac.zip``.
@@ -127,19 +125,28 @@ def read_checkpoint(path: str | Path, algo: str | None = None) -> Checkpoint:
     zpath = _find_zip(Path(path), algo)
     stem = stem_of(zpath)
     side = sidecar_path(stem)
-    meta: dict[str, Any] = {}
-    if side.is_file():
-        try:
-            meta = json.loads(side.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise RLError(f"checkpoint sidecar {side} is not readable JSON ({exc})") from exc
+    if not side.is_file():
+        raise RLError(
+            f"checkpoint {zpath} has no sidecar {side.name}: corobot reads the model's layout "
+            "and config from it (the zip's own copies are pickles, never loaded)"
+        )
+    try:
+        meta = json.loads(side.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RLError(f"checkpoint sidecar {side} is not readable JSON ({exc})") from exc
+    if not isinstance(meta, dict) or not isinstance(meta.get("config"), dict):
+        raise RLError(f"checkpoint sidecar {side} holds no training config")
     found = meta.get("algo", algo)
     if found not in ALGOS:
         raise RLError(f"checkpoint {zpath}: unknown algorithm {found!r}; name it (ppo:PATH)")
     if algo is not None and found != algo:
         raise RLError(f"checkpoint {zpath} is a {found} model, not {algo}")
-    layout = meta.get("layout") or _zip_layout(zpath)
+    layout = meta.get("layout")
+    if not isinstance(layout, dict):
+        raise RLError(f"checkpoint sidecar {side} holds no observation layout")
     stats = vecnormalize_path(stem)
+    if not stats.is_file() and pickled_stats_path(stem).is_file():
+        refuse_pickle(pickled_stats_path(stem), "normalisation statistics")
     return Checkpoint(zpath, stats if stats.is_file() else None, found, layout, meta)
 
 
@@ -152,11 +159,43 @@ def algo_class(algo: str) -> Any:
     return getattr(sb3, algo.upper())
 
 
-def load_model(ckpt: Checkpoint, env: Any = None, **kwargs: Any) -> Any:
-    """The SB3 model of a checkpoint (CPU), attached to ``env`` when given."""
+def default_spaces() -> tuple[Any, Any]:
+    """``Corobot-RHC-v0``'s observation and action spaces with the default models."""
+    from gymnasium import spaces
+
+    from corobot_env.envs.kinematics import DiffDriveParams
+    from corobot_env.envs.lidar import LidarParams
+    from corobot_env.envs.observation import observation_space
+
+    obs = observation_space(DiffDriveParams(), LidarParams())
+    return obs, spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def load_model(
+    ckpt: Checkpoint, env: Any = None, *, spaces: tuple[Any, Any] | None = None, **kwargs: Any
+) -> Any:
+    """The SB3 model of a checkpoint (CPU), attached to ``env`` when given; runs no file code.
+
+    The spaces are ``spaces`` (observation, action), else ``env``'s, else
+    :func:`default_spaces`; they are checked against the checkpoint's layout, and every pickled
+    entry of the zip is replaced (:func:`.safe_load.custom_objects`).
+    """
+    from corobot_env.baselines.rl.config import TrainConfig
+
+    if spaces is None:
+        spaces = (env.observation_space, env.action_space) if env is not None else default_spaces()
+    obs_space, act_space = spaces
+    current = layout_of(obs_space, features=ckpt.layout.get("features"))
+    saved = {k: v for k, v in ckpt.layout.items() if k != "beams"}
+    check_layout(saved, current, f"checkpoint {ckpt.model_path}")
+    config = TrainConfig.from_dict(ckpt.meta["config"], where=f"sidecar of {ckpt.model_path}")
+    cls = algo_class(ckpt.algo)
+    objects = custom_objects(ckpt.model_path, cls, config, obs_space, act_space)
     try:
-        return algo_class(ckpt.algo).load(str(ckpt.model_path), env=env, device="cpu", **kwargs)
-    except (zipfile.BadZipFile, KeyError, OSError, RuntimeError, EOFError) as exc:
+        return cls.load(
+            str(ckpt.model_path), env=env, device="cpu", custom_objects=objects, **kwargs
+        )
+    except (zipfile.BadZipFile, KeyError, OSError, RuntimeError, EOFError, ValueError) as exc:
         raise RLError(f"checkpoint {ckpt.model_path} cannot be loaded ({exc})") from exc
 
 
@@ -167,18 +206,16 @@ def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -
     a model made for another observation layout raises
     :class:`~corobot_env.baselines.rl.errors.LayoutMismatchError` saying what differs.
     """
-    from corobot_env.baselines.errors import BaselineError
     from corobot_env.baselines.policy import SB3Policy
 
     ckpt = read_checkpoint(path, algo)
     if env is not None:
         current = env_layout(env, features=ckpt.layout.get("features"))
         check_layout(ckpt.layout, current, f"checkpoint {ckpt.model_path}")
-    stats = str(ckpt.vecnormalize_path) if ckpt.vecnormalize_path else None
-    try:
-        policy = SB3Policy.load(str(ckpt.model_path), ckpt.algo.upper(), stats)
-    except (zipfile.BadZipFile, KeyError, OSError, RuntimeError, EOFError, BaselineError) as exc:
-        raise RLError(f"checkpoint {ckpt.model_path} cannot be loaded ({exc})") from exc
+    stats = load_stats(ckpt.vecnormalize_path) if ckpt.vecnormalize_path else None
+    spaces = (env.observation_space, env.action_space) if env is not None else None
+    model = load_model(ckpt, spaces=spaces)
+    policy = SB3Policy(model, stats)
     policy.checkpoint = ckpt  # type: ignore[attr-defined]
     return policy
 

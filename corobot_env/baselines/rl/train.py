@@ -2,7 +2,7 @@
 
 Writes under ``out``::
 
-    <algo>.zip, <algo>.vecnormalize.pkl, <algo>.json   the final model (json: config + layout)
+    <algo>.zip, <algo>.vecnormalize.npz, <algo>.json   the final model (json: config + layout)
     best/<algo>.*                                     best periodic evaluation (validation pool)
     checkpoints/<algo>_<steps>_steps.*                periodic checkpoints (resumable)
     monitor/env<k>.monitor.csv                        every training episode (return, success)
@@ -31,6 +31,7 @@ from corobot_env.baselines.rl.config import TrainConfig
 from corobot_env.baselines.rl.envs import env_kwargs, load_suite, make_vec_env, split_pool
 from corobot_env.baselines.rl.errors import RLError
 from corobot_env.baselines.rl.layout import check_layout, digest, layout_of
+from corobot_env.baselines.rl.obs_stats import load_stats
 
 
 @dataclass(frozen=True)
@@ -91,13 +92,10 @@ def _new_model(config: TrainConfig, venv: Any, tb: str | None) -> Any:
 
 def _resume(config: TrainConfig, venv: Any, layout: dict[str, Any], path: Any, tb: Any) -> Any:
     """(model, venv) continued from a checkpoint, after checking its algorithm and layout."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
     ckpt = read_checkpoint(path, config.algo)
     check_layout(ckpt.layout, layout, f"checkpoint {ckpt.model_path}")
     if ckpt.vecnormalize_path is not None:
-        inner = venv.venv
-        venv = VecNormalize.load(str(ckpt.vecnormalize_path), inner)
+        load_stats(ckpt.vecnormalize_path).apply_to(venv)
         venv.training, venv.norm_reward = True, config.normalize_reward
     model = load_model(ckpt, env=venv, tensorboard_log=tb)
     model.set_random_seed(config.seed + int(model.num_timesteps))
