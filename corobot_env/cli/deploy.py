@@ -128,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
     from corobot_env.hardware.robot_config import load_robot
 
     robot = load_robot(args.robot or ("emulated" if args.emulate else _need_robot()))
+    _say(args, f"robot    {robot.source}; rig {robot.rig_source}")
     out = _out_dir(args.out)
     if args.emulate:
         return _run_emulated(args, robot, out)

@@ -16,7 +16,9 @@ naming the file, the table and the known keys):
 - ``[drive]``: :class:`~corobot_env.envs.kinematics.DiffDriveParams` (the action scale and the
   estimator's track come from it). ``[lidar]``: the beams the **policy** sees
   (:class:`ObservationLidar`, the env's defaults); the LIDAR mount comes from the rig.
-- ``rig = "NAME"`` (a shipped rig, ``corobot_env/data/rigs/NAME.toml``) or a ``[rig]`` table of
+- ``rig = "NAME"`` (a shipped rig, ``corobot_env/data/rigs/NAME.toml``), ``rig = "PATH"`` (a rig
+  file; a relative path is taken from the robot file's folder, resolved and printed by
+  ``corobot deploy``) or a ``[rig]`` table of
   :class:`~corobot_env.fusion.rig.SensorRig` fields (lengths m, angles deg).
 - ``[control]``: :class:`ControlConfig`; ``[fusion]``: :class:`FusionConfig`; ``[estimator]``:
   :class:`~corobot_env.fusion.estimator.EstimatorParams` fields; ``[origin]``: the NED origin
@@ -43,6 +45,7 @@ from corobot_env.fusion.estimator import EstimatorParams
 from corobot_env.fusion.rig import SensorRig
 from corobot_env.hardware.calibration import RobotConfig
 from corobot_env.hardware.errors import HardwareError
+from corobot_env.hardware.serial_link import check_device_url
 
 try:
     import tomllib
@@ -291,6 +294,7 @@ class RobotFile:
     emulation: EmulationConfig = field(default_factory=EmulationConfig)
     description: str = ""
     source: str = ""
+    rig_source: str = ""  # the shipped rig's name, the resolved rig file, or "[rig]"
 
     @property
     def lidar_params(self) -> LidarParams:
@@ -333,6 +337,8 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "") -> RobotFile:
     origin = data.get("origin")
     devices = _devices(data.get("devices", {}))
     control = _build(ControlConfig, data.get("control", {}), "control")
+    rig_value = data.get("rig", "thesis")
+    rig, rig_source = _rig(rig_value, Path(source).parent if source else None)
     if control.gps_source == "gps" and devices.gps is None:
         raise HardwareError(
             "[control] gps_source = 'gps' needs [devices.gps] (or use 'ins'/'none')"
@@ -342,7 +348,8 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "") -> RobotFile:
         description=str(data.get("description", "")),
         devices=devices,
         calibration=calibration,
-        rig=_rig(data.get("rig", "thesis")),
+        rig=rig,
+        rig_source=rig_source,
         drive=drive,
         lidar=_build(ObservationLidar, data.get("lidar", {}), "lidar"),
         control=control,
@@ -365,19 +372,27 @@ def _devices(table: Any) -> Devices:
     if "lidar" not in table:
         raise HardwareError("[devices.lidar] is required (url of the UTM-30LX)")
     built = {k: _build(kinds[k], v, f"devices.{k}") for k, v in table.items()}
+    for k in ("lidar", "ins", "gps"):
+        if k in built:
+            check_device_url(built[k].url, f"[devices.{k}] url")
     if "ins" not in built:
         raise HardwareError("[devices.ins] is required (url of the 3DM-GX3-45): the heading comes "
                             "from the INS")  # fmt: skip
     return Devices(**built)
 
 
-def _rig(value: Any) -> SensorRig:
+def _rig(value: Any, base: Path | None = None) -> tuple[SensorRig, str]:
+    """(rig, where from): a shipped rig by name, a rig file (relative to ``base``), a table."""
     try:
         if isinstance(value, str):
             path = ROBOTS_DIR.parent / "rigs" / f"{value}.toml"
-            return SensorRig.from_toml(path if path.is_file() else Path(value))
+            if path.is_file():
+                return SensorRig.from_toml(path), f"shipped rig {value!r}"
+            given = Path(value).expanduser()
+            path = (given if given.is_absolute() or base is None else base / given).resolve()
+            return SensorRig.from_toml(path), str(path)
         if isinstance(value, Mapping):
-            return SensorRig.from_dict(dict(value), source="[rig]")
+            return SensorRig.from_dict(dict(value), source="[rig]"), "[rig] table"
     except CorobotError as exc:
         raise HardwareError(f"rig: {exc}") from exc
     raise HardwareError("rig must be a shipped rig name, a path or a [rig] table")

@@ -1,13 +1,17 @@
 """A serial link opened by URL (pyserial ``serial_for_url``), with reconnect and line framing.
 
-URLs are whatever pyserial accepts: a tty (``/dev/ttyACM0``), ``socket://HOST:PORT`` (the
-UTM-30LX-EW, an emulator on 127.0.0.1), ``loop://``. Every failure becomes a
+URLs are limited to what the drivers need (:func:`check_device_url`): a device path
+(``/dev/ttyACM0``, ``COM3``), ``socket://HOST:PORT`` (the UTM-30LX-EW, an emulator on
+127.0.0.1) and ``loop://`` (pyserial's in-memory loopback, for tests). pyserial's other
+handlers (``spy://…?file=PATH`` writes a file, ``rfc2217://``, ``hwgrep://``, ``alt://``…) are
+refused: a robot file must not be able to reach them. Every failure becomes a
 :class:`~corobot_env.hardware.errors.HardwareError` naming the URL.
 """
 
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -16,6 +20,32 @@ from corobot_env.hardware.errors import HardwareError
 
 #: A line longer than this without a line feed is garbage: it is dropped and counted (bytes).
 MAX_LINE_BYTES = 4096
+
+
+_SOCKET_URL = re.compile(r"socket://(?P<host>[A-Za-z0-9.\-]+|\[[0-9A-Fa-f:.]+\]):(?P<port>\d{1,5})")
+
+
+def check_device_url(url: Any, what: str = "device url") -> str:
+    """``url`` if a driver may open it, else :class:`HardwareError` naming ``what``.
+
+    Allowed: a device path (no ``scheme://``, no ``?`` options), ``socket://HOST:PORT``
+    (port 1–65535, nothing after it) and ``loop://``.
+    """
+    if not isinstance(url, str) or not url.strip():
+        raise HardwareError(f"{what}: empty or not a string ({url!r})")
+    if "://" not in url:
+        if any(c in url for c in "?#\0\n"):
+            raise HardwareError(f"{what} {url!r}: a device path has no '?', '#' or control chars")
+        return url
+    if url == "loop://":
+        return url
+    m = _SOCKET_URL.fullmatch(url)
+    if m is not None and 1 <= int(m["port"]) <= 65535:
+        return url
+    raise HardwareError(
+        f"{what} {url!r}: use a device path (/dev/ttyACM0) or socket://HOST:PORT; "
+        "other pyserial URL handlers are not allowed"
+    )
 
 
 def _serial_module() -> Any:
@@ -50,9 +80,7 @@ class SerialLink:
         clock: Clock | None = None,
         opener: Callable[..., Any] | None = None,
     ) -> None:
-        if not url:
-            raise HardwareError(f"{name}: empty device URL")
-        self.url = url
+        self.url = check_device_url(url, f"{name}: device URL")
         self.baudrate = baudrate
         self.timeout_s = timeout_s
         self.name = name
