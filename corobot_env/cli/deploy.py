@@ -3,8 +3,10 @@
 ``corobot deploy --policy rhc --robot ROBOT.toml --goal N,E --out DIR`` drives the robot
 described by ``ROBOT.toml`` (devices, calibration, rig, limits) to the goal (local NED metres)
 with the real-time loop at the control rate (0.1 s), and stops at the goal, at ``--max-time``,
-on an error (a frozen or lost sensor, stale data: the message says which) or on Ctrl-C, the
-motors at zero in every case. ``--emulate`` runs the same code against emulated devices that
+on an error (a frozen or lost sensor, stale data: the message says which) or on Ctrl-C,
+SIGTERM or SIGHUP (systemd, ``docker stop``, a closed terminal), the motors at zero in every
+case (a stop signal latches the e-stop within the handler: stop sent in ≤ 0.1 s, measured by
+``benchmarks/deploy_signals.py``). ``--emulate`` runs the same code against emulated devices that
 speak the real protocols on ptys / 127.0.0.1, around one simulated Corobot in ``--world``
 (default: the robot file's: the campus and a 9.3 m campus-easy scenario for the shipped one;
 ``--scenario thesis:thesis-A-B`` for the thesis's A → B).
@@ -13,7 +15,9 @@ DIR receives ``bag/`` (a ROS 2 bag of every sensor stream and motor command), ``
 (the rig, for ``corobot fuse``), ``robot.toml`` (a copy of the robot file) and
 ``summary.json``; rebuild the map with
 ``corobot fuse DIR/bag --rig DIR/rig.toml --out DIR/cloud.npz`` then ``corobot terrain``.
-Exit status: 0 at the goal, 1 time limit, 130 interrupted, 2 error.
+The bag is committed every 0.5 s, so even SIGKILL or a power cut leaves a bag ``corobot fuse``
+reads, short of at most the last half second. Exit status: 0 at the goal, 1 time limit,
+128 + the signal when stopped by one (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP), 2 error.
 
 Examples::
 
@@ -28,6 +32,7 @@ import argparse
 import json
 import math
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -185,6 +190,8 @@ def _deploy(
     _say(args, f"policy   {args.policy} ({args.map_access} map); goal N {goal[0]:.3f} m, "
                f"E {goal[1]:.3f} m")  # fmt: skip
     wall0 = time.monotonic()
+    stops = _StopSignals()
+    stops.install()
     recorder = BagRecorder(out / "bag", motors=robot.calibration.motors, storage=args.storage,
                            track_m=robot.drive.effective_track_m)  # fmt: skip
     with recorder:
@@ -194,13 +201,42 @@ def _deploy(
         )  # fmt: skip
         loop = ControlLoop(hw, policy, max_time_s=args.max_time, on_step=_progress(args, truth))
         result = loop.run(context=hw.policy_context(args.map_access, prior), seed=args.seed)
+        stops.after_loop = True
+        stops.install()  # the loop restored the handlers it replaced
     report.update(_summary(result, hw, recorder, time.monotonic() - wall0, goal, truth))
     _write_outputs(out, robot, report)
     for line in _lines(report, out):
-        print(line)
+        print(line, flush=True)
     if result.reason == "error":
         raise HardwareError(f"{result.message} (motors stopped; bag and summary in {out})")
-    return {"goal": 0, "max-time": 1, "interrupted": 130}.get(result.reason, 2)
+    if result.reason == "interrupted" or stops.received is not None:
+        return 128 + int(result.signal or stops.received or signal.SIGINT)
+    return {"goal": 0, "max-time": 1}.get(result.reason, 2)
+
+
+class _StopSignals:
+    """SIGTERM and SIGHUP outside the control loop (which handles them itself, like SIGINT).
+
+    Before the loop nothing moves yet: the signal interrupts like Ctrl-C. After it, while the
+    bag and ``summary.json`` are written, the signal is only noted, so the outputs are
+    complete and the exit status still says which signal stopped the run.
+    """
+
+    def __init__(self) -> None:
+        self.after_loop = False
+        self.received: int | None = None
+
+    def install(self) -> None:
+        from corobot_env.hardware.loop import STOP_SIGNALS
+
+        for sig in STOP_SIGNALS:
+            if sig != signal.SIGINT:
+                signal.signal(sig, self._handler)
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.received = signum
+        if not self.after_loop:
+            raise KeyboardInterrupt
 
 
 # -- start, goal, world ----------------------------------------------------------------------
@@ -305,6 +341,8 @@ def _summary(
         "fused_distance_m": info.get("distance_to_goal_m"),
         "origin_lla": info.get("origin_lla"), "stats": dict(hw.stats),
         "bag_messages": dict(recorder.counts), "motors_last_sent": list(hw.motors.sent),
+        "signal": result.signal, "stop_sent_wall_ns": result.stop_wall_ns,
+        "bag_commits": recorder.commits,
     }  # fmt: skip
     if truth is not None:
         pose = truth()

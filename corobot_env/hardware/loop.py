@@ -3,7 +3,8 @@
 Every control period (0.1 s): ``action = policy.act(obs)``, ``hardware.apply(action)``, wait
 for the next tick, ``obs = hardware.observe()`` — the env's ``obs → act → step → obs`` order.
 The run ends when the fused position is within ``[control] goal_tolerance_m`` of the goal
-(``goal``), at ``max_time_s`` (``max-time``), on SIGINT (``interrupted``) or on a
+(``goal``), at ``max_time_s`` (``max-time``), on SIGINT, SIGTERM or SIGHUP (``interrupted``:
+the e-stop latches in the signal handler, so the stop is sent at once) or on a
 :class:`~corobot_env.core.errors.CorobotError` (``error``: a frozen or lost sensor, sensor
 data stale for ``[control] stale_abort_s``, a device that failed); any other exception is
 raised after the motors stopped. The motors are zeroed in every case: leaving the hardware's
@@ -230,6 +231,12 @@ def _need_body(body: Any, what: str) -> Any:
     return body
 
 
+#: Signals that end a run cleanly: Ctrl-C, ``kill``/systemd/``docker stop``, a closed terminal.
+STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
 @dataclass
 class LoopResult:
     """How a run ended.
@@ -242,6 +249,8 @@ class LoopResult:
         stale_s: clock time the motors were held by stale data, s.
         statuses: command results by status (``ok``, ``clamped``, ``stale``, ``estop``, …).
         final_obs, final_info: the last observation and its info (None if none was made).
+        signal: the number of the signal that interrupted the run (None otherwise).
+        stop_wall_ns: wall clock (``time.time_ns``) when an interrupt had sent the stop.
     """
 
     reason: str
@@ -253,6 +262,8 @@ class LoopResult:
     statuses: dict[str, int] = field(default_factory=dict)
     final_obs: dict[str, Any] | None = None
     final_info: dict[str, Any] | None = None
+    signal: int | None = None
+    stop_wall_ns: int | None = None
 
     @property
     def reached_goal(self) -> bool:
@@ -269,7 +280,8 @@ class ControlLoop:
         max_time_s: clock seconds before the run ends (None: no limit).
         resend_thread: keep the motors ticking from a thread between commands (watchdog,
             resends); tests with a ``ManualClock`` may turn it off for exact runs.
-        handle_sigint: turn SIGINT into a clean stop (main thread only).
+        handle_sigint: turn SIGINT, SIGTERM and SIGHUP (:data:`STOP_SIGNALS`) into a clean
+            stop (main thread only).
         on_step: ``callback(step, obs, info, result)`` after every period (progress, tests).
     """
 
@@ -290,7 +302,9 @@ class ControlLoop:
         self._interrupted = threading.Event()
         self._halt = threading.Event()
         self._ticker_error: BaseException | None = None
-        self._prev_sigint: Any = None
+        self._prev_handlers: dict[int, Any] = {}
+        self._signal: int | None = None
+        self._stop_wall_ns: int | None = None
 
     def run(self, context: PolicyContext | None = None, seed: int | None = None) -> LoopResult:
         """Reset, drive until an end condition, stop; see the module docstring."""
@@ -302,16 +316,22 @@ class ControlLoop:
         except CorobotError as exc:
             result.reason, result.message = "error", str(exc)
         except KeyboardInterrupt:
-            result.reason, result.message = "interrupted", "SIGINT: motors stopped"
+            result.reason, result.message = "interrupted", f"{self._signal_name()}: motors stopped"
         finally:
             self._restore_sigint()
+        result.signal = self._signal if result.reason == "interrupted" else None
+        result.stop_wall_ns = self._stop_wall_ns
         return result
+
+    def _signal_name(self) -> str:
+        return signal.Signals(self._signal).name if self._signal is not None else "SIGINT"
 
     def interrupt(self) -> None:
         """Stop the run at the next tick, as SIGINT does (latches the e-stop at once)."""
         self._interrupted.set()
         with contextlib.suppress(CorobotError):  # motors not open yet: nothing to stop
             self.hw.estop.trigger("interrupted")
+        self._stop_wall_ns = time.time_ns()
 
     # -- the loop -------------------------------------------------------------------------
     def _drive(self, result: LoopResult, context: PolicyContext | None, seed: int | None) -> None:
@@ -355,7 +375,7 @@ class ControlLoop:
 
     def _end(self, obs: dict[str, Any], t0: int) -> tuple[str, str] | None:
         if self._interrupted.is_set():
-            return "interrupted", "SIGINT: motors stopped"
+            return "interrupted", f"{self._signal_name()}: motors stopped"
         distance = float(obs["goal"][0])
         if distance <= self.goal_tolerance_m:
             return "goal", f"at the goal: fused distance {distance:.3f} m"
@@ -425,18 +445,21 @@ class ControlLoop:
                 with contextlib.suppress(Exception):
                     motors.stop_now(f"resend failed: {exc}")
 
-    # -- SIGINT ---------------------------------------------------------------------------
+    # -- SIGINT, SIGTERM, SIGHUP ----------------------------------------------------------
     def _install_sigint(self) -> None:
         self._interrupted.clear()
+        self._signal = self._stop_wall_ns = None
         if self.handle_sigint and threading.current_thread() is threading.main_thread():
-            self._prev_sigint = signal.signal(signal.SIGINT, self._on_sigint)
+            for sig in STOP_SIGNALS:
+                self._prev_handlers[sig] = signal.signal(sig, self._on_sigint)
 
     def _restore_sigint(self) -> None:
-        if self._prev_sigint is not None:
-            signal.signal(signal.SIGINT, self._prev_sigint)
-            self._prev_sigint = None
+        for sig, previous in self._prev_handlers.items():
+            signal.signal(sig, previous)
+        self._prev_handlers.clear()
 
     def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
         if self._interrupted.is_set():
-            raise KeyboardInterrupt  # a second SIGINT: leave now (the motors still stop)
+            raise KeyboardInterrupt  # a second signal: leave now (the motors still stop)
+        self._signal = signum
         self.interrupt()

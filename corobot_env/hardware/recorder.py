@@ -37,12 +37,15 @@ increasing per topic: a record that shares its predecessor's receive time (the M
 stamps every packet of one read alike) is stamped 1 ns later. ``corobot fuse`` reads
 ``/scan``, ``/imu/data`` and ``/gps/fix`` (the only LaserScan, Imu and NavSatFix topics).
 Messages are serialised in the calling thread and written by one writer thread, so the
-drivers, the loop and the motor thread may all record.
+drivers, the loop and the motor thread may all record. The writer commits the bag every
+:data:`COMMIT_PERIOD_S` (0.5 s), so a run that is killed (SIGKILL, OOM, power loss) leaves a
+bag whose committed part ``corobot fuse`` reads, missing at most the last half second.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import queue
 import threading
 import time
@@ -89,6 +92,29 @@ TOPICS = {
 FRAMES = {"laser": "laser", "imu": "imu_link", "gps": "gps", "odom": "odom",
           "base": "base_link", "map": "map"}  # fmt: skip
 F64 = npt.NDArray[np.float64]
+
+
+#: Longest time between two commits of the bag to disk, s: a killed run loses at most this.
+COMMIT_PERIOD_S = 0.5
+
+
+def _commit(writer: Any) -> None:
+    """Make everything written so far durable without closing the bag.
+
+    sqlite3: commit the open transaction (rosbags commits only at close). MCAP: close the
+    pending chunk (rosbags closes one per MiB) and flush it. ``corobot fuse`` reads what a
+    killed run committed (:mod:`corobot_env.fusion.readers.bag_salvage`). Uses the storage
+    objects of ``rosbags.rosbag2.Writer`` (``conn``; ``chunk``, ``close_chunk``, ``bio``).
+    """
+    storage = writer.storage
+    conn = getattr(storage, "conn", None)
+    if conn is not None:
+        conn.commit()
+        return
+    if storage.chunk.bio.tell():
+        storage.close_chunk()
+    storage.bio.flush()
+    os.fsync(storage.bio.fileno())
 
 
 def _typestore() -> Any:
@@ -142,6 +168,7 @@ class BagRecorder:
         self._error: BaseException | None = None
         self._last: dict[str, int] = {}
         self._warming = False
+        self.commits = 0
 
     # -- lifetime -------------------------------------------------------------------------
     def __enter__(self) -> BagRecorder:
@@ -221,13 +248,25 @@ class BagRecorder:
             return
         opened.set()
         conns: dict[str, Any] = {}
+        last_commit = time.monotonic()
         try:
-            while (item := self._queue.get()) is not None:
-                key, stamp, raw = item
-                if key not in conns:
-                    topic, msgtype = TOPICS[key]
-                    conns[key] = writer.add_connection(topic, msgtype, typestore=self._store)
-                writer.write(conns[key], stamp, raw)
+            while True:
+                try:
+                    item = self._queue.get(timeout=COMMIT_PERIOD_S / 2)
+                except queue.Empty:
+                    item = ()
+                if item is None:
+                    break
+                if item:
+                    key, stamp, raw = item
+                    if key not in conns:
+                        topic, msgtype = TOPICS[key]
+                        conns[key] = writer.add_connection(topic, msgtype, typestore=self._store)
+                    writer.write(conns[key], stamp, raw)
+                if time.monotonic() - last_commit >= COMMIT_PERIOD_S:
+                    _commit(writer)
+                    last_commit = time.monotonic()
+                    self.commits += 1
         except Exception as exc:  # a full disk: keep the error for close()
             self._error = exc
         finally:

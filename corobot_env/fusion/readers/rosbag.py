@@ -7,6 +7,9 @@ picks one (``None`` leaves a stream out). Time stamps are the header stamps (int
 receive times; a topic whose header stamps are all zero falls back to receive times, with a
 warning. Orientation is converted ENU/FLU → NED/FRD; the IMU's mounting rotation is the
 rig's job and is not applied here (its ``frame_id`` is kept in ``metadata["frame_ids"]``).
+A ROS 2 bag that was never closed (no ``metadata.yaml``, an MCAP file without its summary or
+cut anywhere) is read up to its last committed record (:mod:`.bag_salvage`), with a warning
+and a ``truncated`` issue saying what was read and what was lost.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.readers import _rosmsgs as rm
 from corobot_env.fusion.readers._common import Issues, drop_unsorted
+from corobot_env.fusion.readers.bag_salvage import SalvagedBag, open_salvaged, storage_file
 from corobot_env.fusion.types import SensorLog
 
 _ROWS: dict[str, Callable[[Any], tuple[float, ...] | None]] = {
@@ -70,6 +74,11 @@ def _open(path: Path) -> Any:
         reader = AnyReader(paths, default_typestore=get_typestore(Stores.LATEST))
         reader.open()
     except Exception as exc:  # rosbags raises many types for damaged files
+        storage = storage_file(path)
+        if storage is not None:  # an unclosed or cut ROS 2 bag: read its committed part
+            salvaged = open_salvaged(storage)
+            warnings.warn(salvaged.loss, stacklevel=3)
+            return salvaged
         raise LogError(
             f"{path}: cannot open the bag, truncated or corrupt ({exc}); a truncated ROS 1 bag "
             "may be recovered with `rosbag reindex`"
@@ -259,6 +268,8 @@ def read_rosbag(
     path = Path(path)
     issues = Issues(str(path), strict=strict)
     reader = _open(path)
+    if isinstance(reader, SalvagedBag):
+        issues.add("end of bag", reader.loss.split(": ", 1)[-1], "truncated")
     try:
         chosen, others = _choose_topics(reader, topics, str(path))
         accs = _read_all(reader, chosen, issues)
