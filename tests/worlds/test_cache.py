@@ -34,7 +34,8 @@ def test_two_processes_build_an_entry_once(tmp_path: Path) -> None:
         results = pool.starmap(_build_once, [(entry, log), (entry, log)])
     assert len(Path(log).read_text().split()) == 1
     assert results[0] == results[1] == Path(entry).read_text()
-    assert sorted(p.name for p in Path(entry).parent.iterdir()) == ["thing.txt", "thing.txt.lock"]
+    names = sorted(p.name for p in Path(entry).parent.iterdir())
+    assert names == ["thing.txt", "thing.txt.lock", "thing.txt.sha256"]
 
 
 @pytest.mark.slow
