@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import threading
 import time
@@ -305,6 +306,10 @@ class ControlLoop:
         self._prev_handlers: dict[int, Any] = {}
         self._signal: int | None = None
         self._stop_wall_ns: int | None = None
+        self._handler_calls = 0
+        self._wake: tuple[int, int] | None = None
+        self._prev_wakeup_fd = -1
+        self._watcher: threading.Thread | None = None
 
     def run(self, context: PolicyContext | None = None, seed: int | None = None) -> LoopResult:
         """Reset, drive until an end condition, stop; see the module docstring."""
@@ -446,20 +451,60 @@ class ControlLoop:
                     motors.stop_now(f"resend failed: {exc}")
 
     # -- SIGINT, SIGTERM, SIGHUP ----------------------------------------------------------
+    # Python runs a signal handler in the main thread between bytecodes, so while the main
+    # thread is inside a long C call (a planner's NumPy work) the handler waits for it: under
+    # load that measured > 0.1 s. The C-level handler also writes the signal number to a
+    # wake-up pipe at once, whatever the main thread does; a watcher thread reading it sends
+    # the stop. The Python handler still runs (a second signal there leaves the run at once).
     def _install_sigint(self) -> None:
         self._interrupted.clear()
         self._signal = self._stop_wall_ns = None
-        if self.handle_sigint and threading.current_thread() is threading.main_thread():
-            for sig in STOP_SIGNALS:
-                self._prev_handlers[sig] = signal.signal(sig, self._on_sigint)
+        self._handler_calls = 0
+        if not (self.handle_sigint and threading.current_thread() is threading.main_thread()):
+            return
+        for sig in STOP_SIGNALS:
+            self._prev_handlers[sig] = signal.signal(sig, self._on_sigint)
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        self._wake = (r, w)
+        self._prev_wakeup_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        self._watcher = threading.Thread(target=self._watch, args=(r,), name="stop-signals",
+                                         daemon=True)  # fmt: skip
+        self._watcher.start()
+
+    def _watch(self, fd: int) -> None:
+        """Send the stop as soon as a stop signal's number arrives on the wake-up pipe."""
+        while True:
+            try:
+                data = os.read(fd, 64)
+            except OSError:
+                return
+            if not data or 0 in data:
+                return
+            numbers = [b for b in data if b in STOP_SIGNALS]
+            if numbers and not self._interrupted.is_set():
+                self._signal = numbers[0]
+                self.interrupt()
 
     def _restore_sigint(self) -> None:
         for sig, previous in self._prev_handlers.items():
             signal.signal(sig, previous)
         self._prev_handlers.clear()
+        wake = getattr(self, "_wake", None)
+        if wake is not None:
+            signal.set_wakeup_fd(self._prev_wakeup_fd)
+            with contextlib.suppress(OSError):
+                os.write(wake[1], b"\0")  # ends the watcher
+            if self._watcher is not None:
+                self._watcher.join(timeout=1.0)
+            for fd in wake:
+                os.close(fd)
+            self._wake = None
 
     def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
-        if self._interrupted.is_set():
+        self._handler_calls += 1
+        if self._handler_calls > 1:
             raise KeyboardInterrupt  # a second signal: leave now (the motors still stop)
-        self._signal = signum
-        self.interrupt()
+        if not self._interrupted.is_set():
+            self._signal = signum
+            self.interrupt()
