@@ -15,8 +15,8 @@ DIR receives ``bag/`` (a ROS 2 bag of every sensor stream and motor command), ``
 (the rig, for ``corobot fuse``), ``robot.toml`` (a copy of the robot file) and
 ``summary.json``; rebuild the map with
 ``corobot fuse DIR/bag --rig DIR/rig.toml --out DIR/cloud.npz`` then ``corobot terrain``.
-The bag is committed every 0.5 s, so even SIGKILL or a power cut leaves a bag ``corobot fuse``
-reads, short of at most the last half second. Exit status: 0 at the goal, 1 time limit,
+The bag is committed every 0.25 s, so even SIGKILL or a power cut leaves a bag ``corobot
+fuse`` reads, short of less than the last second. Exit status: 0 at the goal, 1 time limit,
 128 + the signal when stopped by one (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP), 2 error.
 
 Examples::

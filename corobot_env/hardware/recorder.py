@@ -38,8 +38,9 @@ stamps every packet of one read alike) is stamped 1 ns later. ``corobot fuse`` r
 ``/scan``, ``/imu/data`` and ``/gps/fix`` (the only LaserScan, Imu and NavSatFix topics).
 Messages are serialised in the calling thread and written by one writer thread, so the
 drivers, the loop and the motor thread may all record. The writer commits the bag every
-:data:`COMMIT_PERIOD_S` (0.5 s), so a run that is killed (SIGKILL, OOM, power loss) leaves a
-bag whose committed part ``corobot fuse`` reads, missing at most the last half second.
+:data:`COMMIT_PERIOD_S` (0.25 s), so a run that is killed (SIGKILL, OOM, power loss) leaves a
+bag whose committed part ``corobot fuse`` reads, missing well under a second (the commit
+period plus the writer queue's lag: 0.6–0.76 s measured at load 14 on 2 cores with 0.5 s).
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ F64 = npt.NDArray[np.float64]
 
 
 #: Longest time between two commits of the bag to disk, s: a killed run loses at most this.
-COMMIT_PERIOD_S = 0.5
+COMMIT_PERIOD_S = 0.25
 
 
 def _commit(writer: Any) -> None:
