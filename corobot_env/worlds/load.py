@@ -266,18 +266,24 @@ def build_world(
     data_hash: str = "",
     *,
     sensor_range_m: float | None = None,
+    max_bytes: int | None = None,
 ) -> World:
     """Build a world's truth from a registered cloud (NED m); see :mod:`.truth`.
 
     ``sensor_range_m`` is the logging LIDAR's no-return range, m (None: unknown); returned rays
-    are carved up to :func:`carve_range_m` of it.
+    are carved up to :func:`carve_range_m` of it. A return farther from its scan's origin than
+    the sensor could see (``sensor_range_m``, else :data:`MAX_RETURN_RANGE_M`) is a stray
+    point (a bad pose, a corrupt record) and is left out, with a warning, rather than
+    stretching the grid to it. The grid must fit ``max_bytes`` (default :func:`world_budget`).
 
     Raises:
-        WorldError: the cloud has no return inside the height band and crop box.
+        WorldError: the cloud has no return inside the height band and crop box, or the grid
+            would need more memory than ``max_bytes`` (the message gives the estimate).
     """
     p = params or WorldParams()
     origins = cloud.scan_origin[cloud.scan_index]
     keep = np.all(np.isfinite(cloud.points), axis=1) & np.all(np.isfinite(origins), axis=1)
+    keep &= _within_reach(cloud.points, origins, sensor_range_m, name)
     if p.crop_ne is not None:
         n0, n1, e0, e1 = p.crop_ne
         pts = cloud.points
@@ -293,6 +299,7 @@ def build_world(
         lo = np.array([p.crop_ne[0], p.crop_ne[2]])
         hi = np.array([p.crop_ne[1], p.crop_ne[3]]) - 0.5 * p.resolution_m
     raster = truth.Raster.covering(lo, hi, p.resolution_m)
+    _check_budget(raster, name, max_bytes)
     occupied = truth.rasterize(raster, ne[obstacle])
     carve = carve_range_m(p, sensor_range_m)
     carved = truth.carve_free(raster, origins[keep, :2], ne[keep], carve)
@@ -319,6 +326,53 @@ def build_world(
         carve_range_m=None if math.isinf(carve) else carve,
     )
     return World(grid, squared_cells(occupied | ~free), cloud.scan_origin[used, :2].copy(), meta)
+
+
+#: Bytes a world needs per truth cell (occupied, carved, free, the float32 distance field,
+#: the squared-cell table and the build's temporaries), for the memory estimate.
+BYTES_PER_CELL = 32
+#: Default memory budget of one world build, bytes (``COROBOT_WORLD_MAX_BYTES`` overrides).
+DEFAULT_WORLD_MAX_BYTES = 4 * 1024**3
+#: A return farther than this from its scan origin is stray when the sensor range is unknown, m.
+MAX_RETURN_RANGE_M = 200.0
+
+
+def world_budget() -> int:
+    """The memory budget of a world build, bytes: ``$COROBOT_WORLD_MAX_BYTES`` or 4 GiB."""
+    text = os.environ.get("COROBOT_WORLD_MAX_BYTES", "")
+    try:
+        return int(float(text)) if text else DEFAULT_WORLD_MAX_BYTES
+    except ValueError as exc:
+        raise WorldError(f"COROBOT_WORLD_MAX_BYTES={text!r}: not a number of bytes") from exc
+
+
+def _check_budget(raster: Any, name: str, max_bytes: int | None) -> None:
+    limit = world_budget() if max_bytes is None else max_bytes
+    cells = float(raster.shape[0]) * float(raster.shape[1])
+    need = cells * BYTES_PER_CELL
+    if need > limit:
+        n_m, e_m = (k * raster.resolution_m for k in raster.shape)
+        raise WorldError(
+            f"world {name}: a {n_m:.0f} m × {e_m:.0f} m grid at {raster.resolution_m} m would "
+            f"need about {need / 1024**3:.2f} GiB, more than the budget of "
+            f"{limit / 1024**3:.2f} GiB; crop it (crop_ne=…), use a coarser resolution_m, or "
+            "raise COROBOT_WORLD_MAX_BYTES"
+        )
+
+
+def _within_reach(points: Any, origins: Any, sensor_range_m: float | None, name: str) -> Any:
+    """Mask of returns within the sensor's reach of their scan origin (warns about the rest)."""
+    reach = (sensor_range_m if sensor_range_m else MAX_RETURN_RANGE_M) * 1.01 + 0.5
+    with np.errstate(invalid="ignore"):
+        ok = np.linalg.norm(points[:, :2] - origins[:, :2], axis=1) <= reach
+    stray = int((~ok & np.all(np.isfinite(points), axis=1)).sum())
+    if stray:
+        warnings.warn(
+            f"world {name}: {stray} returns farther than {reach:.1f} m from their scan origin "
+            "left out (stray points)",
+            stacklevel=3,
+        )
+    return ok
 
 
 def _shipped_heading(name: str) -> float:
