@@ -58,7 +58,8 @@ def _inside(values: Any, key: str, *, nan_ok: bool = False) -> Bool:
     ok = (v >= lo) & (v <= hi)
     if nan_ok:
         ok |= np.isnan(v)
-    return ok.reshape(v.shape[0], -1).all(axis=1) if v.ndim > 1 else ok
+    out = ok.reshape(v.shape[0], -1).all(axis=1) if v.ndim > 1 else ok
+    return np.asarray(out, dtype=bool)
 
 
 def _time_ok(t_ns: Any) -> Bool:
@@ -86,7 +87,7 @@ def _scans(s: LaserScans) -> dict[str, Bool]:
     lo, hi = BOUNDS["range_m"]
     limits_ok = lo <= s.range_min < s.range_max <= hi
     r = np.where(s.valid, s.ranges, 0.0)
-    rows = (np.isfinite(r) & (r >= lo) & (r <= hi)).all(axis=1) & limits_ok
+    rows: Bool = np.asarray((np.isfinite(r) & (r >= lo) & (r <= hi)).all(axis=1) & limits_ok)
     return {"range": rows}
 
 
@@ -103,7 +104,7 @@ def _odometry(s: Odometry) -> dict[str, Bool]:
     }
 
 
-_CHECKS = {
+_CHECKS: dict[str, Any] = {
     "gps": _gps,
     "attitude": _attitude,
     "scans": _scans,
