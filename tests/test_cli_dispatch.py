@@ -33,7 +33,8 @@ def test_a_full_parser_knows_every_sub_command_s_arguments() -> None:
 def test_naming_one_sub_command_imports_no_other() -> None:
     code = (
         "import sys; from corobot_env.cli import build_parser; build_parser('synth');"
-        "print(sorted(m for m in sys.modules if m.startswith('corobot_env.cli.')))"
+        "print(sorted(m for m in sys.modules if m.startswith('corobot_env.cli.')"
+        " and m != 'corobot_env.cli._checks'))"  # the shared argument checks are always loaded
     )
     out = subprocess.run(
         [sys.executable, "-c", code], check=True, capture_output=True, text=True

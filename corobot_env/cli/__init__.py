@@ -3,8 +3,10 @@
 Each sub-command lives in its own module ``corobot_env.cli.<name>`` exposing
 ``add_arguments(parser)`` and ``run(args) -> int``; this dispatcher only wires them, so stages
 stay independent and a missing optional dependency affects only its own sub-command.
-Errors the project raises on purpose (:class:`~corobot_env.core.errors.CorobotError`) are printed
-as one clear line and exit with status 2, never as a traceback.
+Errors the project raises on purpose (:class:`~corobot_env.core.errors.CorobotError`), argparse's
+refusals and file-system errors are printed as one line ``corobot CMD: error: …`` and exit with
+status 2, never as a traceback; output paths are checked for writability before the command
+starts (:mod:`corobot_env.cli._checks`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from corobot_env import __version__
+from corobot_env.cli._checks import OneLineParser, check_outputs, fail
 from corobot_env.core.errors import CorobotError
 
 #: sub-command → (module, one-line help), in pipeline order.
@@ -40,7 +43,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
             and no arguments), so ``corobot fuse …`` does not pay for torch, numba or matplotlib
             imports of other stages; ``""`` imports none (``corobot --help``); None imports all.
     """
-    parser = argparse.ArgumentParser(prog="corobot", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="corobot", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"corobot-env {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
@@ -50,7 +53,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         if command is None or command == name:
             module = importlib.import_module(module_name)
             module.add_arguments(p)
-            p.set_defaults(_run=module.run)
+            p.set_defaults(_run=module.run, _folders=getattr(module, "OUTPUT_FOLDERS", ()))
     return parser
 
 
@@ -71,10 +74,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
+        check_outputs(args, args._folders)
         return int(args._run(args) or 0)
     except CorobotError as exc:
-        print(f"corobot {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return fail(args.command, exc)
+    except OSError as exc:  # a file that vanished or filled the disk mid-run: still one line
+        return fail(args.command, f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))
     except KeyboardInterrupt:
         print(f"corobot {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -25,15 +25,21 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from corobot_env.cli._checks import positive_int
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import EXECUTORS
+
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot bench``."""
     parser.add_argument("--suite", required=True, help="shipped suite name or suite JSON path")
     parser.add_argument("--policies", default="rhc,dwa,astar-pp,apf", help="comma-separated")
-    parser.add_argument("--seeds", type=int, default=3, help="seeds per (policy, scenario)")
+    parser.add_argument(
+        "--seeds", type=positive_int, default=3, help="seeds per (policy, scenario)"
+    )
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
@@ -46,7 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
     parser.add_argument("--safety-distance", type=float, default=None, metavar="M",
                         help="unsafe_time_frac threshold, m (default 0.2)")  # fmt: skip
-    parser.add_argument("--max-steps", type=int, default=None, help="env time limit, steps")
+    parser.add_argument(
+        "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"
+    )
     parser.add_argument(
         "--policy-arg", action="append", default=[], metavar="POLICY:KEY=VALUE",
         help="override one parameter, e.g. dwa:w_heading=0.8 (repeatable)",

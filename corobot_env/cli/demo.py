@@ -41,6 +41,10 @@ def _floats(n: int, what: str) -> Callable[[str], tuple[float, ...]]:
     return parse
 
 
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot demo``."""
     add = parser.add_argument

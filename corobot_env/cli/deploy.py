@@ -56,6 +56,10 @@ def _floats(n: int, what: str) -> Any:
     return parse
 
 
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot deploy``."""
     parser.add_argument("--policy", default="rhc", help="registry name (rhc, dwa, apf, …)")

@@ -23,7 +23,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from corobot_env.cli._checks import positive_int
+
 RL_ALGOS = ("ppo", "sac")
+
+
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument("--split", choices=("train", "test"), default="test")
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
-    parser.add_argument("--max-steps", type=int, default=None, help="env time limit, steps")
+    parser.add_argument(
+        "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"
+    )
 
 
 def parse_policy(spec: str) -> tuple[str, str | None]:

@@ -15,6 +15,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot train``."""

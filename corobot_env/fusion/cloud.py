@@ -116,11 +116,22 @@ class PointCloud:
         """Read a ``CLOUD.npz`` written by :meth:`save`; raises :class:`LogError` if invalid."""
         path = Path(path)
         try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError, EOFError) as exc:
-            raise LogError(f"{path}: not a readable CLOUD.npz ({exc})") from exc
-        schema = int(data.get("schema", -1))
+            return cls._load(path)
+        except LogError:
+            raise
+        except Exception as exc:  # a damaged or foreign file fails in many ways: all are bad input
+            raise LogError(
+                f"{path}: not a readable CLOUD.npz ({type(exc).__name__}: {exc})"
+            ) from exc
+
+    @classmethod
+    def _load(cls, path: Path) -> PointCloud:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        try:
+            schema = int(data.get("schema", -1))
+        except (TypeError, ValueError):
+            schema = -1
         if schema != SCHEMA_VERSION:
             raise LogError(
                 f"{path}: CLOUD.npz schema {schema}, this version reads {SCHEMA_VERSION}"

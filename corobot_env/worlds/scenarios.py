@@ -166,8 +166,8 @@ def load_suite(name_or_path: str | os.PathLike[str], *, check_world: bool = Fals
     """
     path = suite_path(name_or_path)
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise WorldError(f"suite {path}: not readable JSON ({exc})") from exc
     suite = parse_suite(data, name=path.stem, where=str(path))
     if check_world:
