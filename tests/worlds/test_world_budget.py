@@ -12,15 +12,16 @@ import pytest
 
 from corobot_env.cli import main
 from corobot_env.fusion.cloud import PointCloud
-from corobot_env.worlds import WorldError, load
-from corobot_env.worlds.load import build_world, load_cloud
+from corobot_env.worlds import WorldError, load, sources
+from corobot_env.worlds.load import build_world
+from corobot_env.worlds.sources import load_cloud
 
 
 @pytest.fixture(scope="module")
 def cloud_and_range() -> tuple[PointCloud, float | None]:
-    p = load.WorldParams.from_kwargs(load._defaults("small-test"))
-    kind, path, name = load._resolve("small-test")
-    cloud, rng = load._cloud_and_range(kind, path, name, p)
+    p = load.WorldParams.from_kwargs(sources.source_defaults("small-test"))
+    kind, path, name = sources.resolve_source("small-test")
+    cloud, rng = sources.cloud_and_range(kind, path, name, p)
     return cloud, rng
 
 
@@ -39,7 +40,7 @@ def test_case5_unbounded_memory_a_stray_far_point_is_left_out(
     cloud_and_range: tuple[PointCloud, float | None], far_m: float
 ) -> None:
     cloud, rng = cloud_and_range
-    params = load.WorldParams.from_kwargs(load._defaults("small-test"))
+    params = load.WorldParams.from_kwargs(sources.source_defaults("small-test"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         base = build_world(cloud, params, "small-test", sensor_range_m=rng)
@@ -54,7 +55,7 @@ def test_case5_unbounded_memory_budget_refused_with_the_estimate_before_allocati
     cloud_and_range: tuple[PointCloud, float | None],
 ) -> None:
     cloud, rng = cloud_and_range
-    params = load.WorldParams.from_kwargs(load._defaults("small-test"))
+    params = load.WorldParams.from_kwargs(sources.source_defaults("small-test"))
     with pytest.raises(WorldError, match=r"would need about .* GiB, more than the budget"):
         build_world(cloud, params, "small-test", sensor_range_m=rng, max_bytes=10_000)
 
