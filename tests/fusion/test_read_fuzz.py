@@ -14,12 +14,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from corobot_env.data import shipped_log_path
 from corobot_env.fusion import LogError, SensorLog, read_log
+from corobot_env.fusion.readers.bounds import BOUNDS
 from corobot_env.fusion.readers.csv_log import write_csv_log
+
+#: The per-reader fuzz tests: at least 500 cases each in CI, more under a longer profile
+#: (``HYPOTHESIS_PROFILE=fuzz-long``, ``scripts/fuzz_readers.py``: 10,000 per reader).
+PER_READER = settings(max_examples=max(500, settings().max_examples), deadline=None)
 
 TOKENS = [
     b"nan",
@@ -88,6 +93,24 @@ def check_contract(log: SensorLog) -> None:
         assert np.all(s.ranges[~s.valid] == s.range_max)
     if log.attitude is not None:
         assert np.all(np.isfinite(log.attitude.rpy))
+    check_bounds(log)
+
+
+def check_bounds(log: SensorLog) -> None:
+    """Every value the readers return is inside the physical bounds (nothing absurd leaks)."""
+    lo, hi = BOUNDS["alt_m"]
+    if log.gps is not None:
+        assert np.all((log.gps.alt_m >= lo) & (log.gps.alt_m <= hi))
+    lo, hi = BOUNDS["speed_mps"]
+    if log.odometry is not None:
+        assert np.all((log.odometry.v >= lo) & (log.odometry.v <= hi))
+        assert np.all(np.abs(log.odometry.xy) <= BOUNDS["position_m"][1])
+    if log.scans is not None:
+        assert log.scans.range_max <= BOUNDS["range_m"][1]
+    for name in ("gps", "attitude", "scans", "poses", "odometry"):
+        stream = getattr(log, name)
+        if stream is not None:
+            assert stream.t_ns.min() >= 0
 
 
 def read_or_log_error(path: Path, **options: Any) -> SensorLog | None:
@@ -116,6 +139,7 @@ def test_carmen_random_bytes(work: Path, data: bytes) -> None:
     read_or_log_error(work / "r.log", format="carmen")
 
 
+@PER_READER
 @given(data=mutated(CARMEN_SEED))
 def test_carmen_mutated_real_lines(work: Path, data: bytes) -> None:
     (work / "m.log").write_bytes(data)
@@ -140,6 +164,7 @@ def test_nmea_random_bytes(work: Path, data: bytes) -> None:
     read_or_log_error(work / "r.nmea", format="nmea")
 
 
+@PER_READER
 @given(data=mutated(NMEA_SEED), checksum=st.booleans())
 def test_nmea_mutated_real_lines(work: Path, data: bytes, checksum: bool) -> None:
     (work / "m.nmea").write_bytes(data)
@@ -178,6 +203,7 @@ def csv_seed(work: Path) -> dict[str, bytes]:
     return out
 
 
+@PER_READER
 @given(data=st.data())
 def test_csv_mutated_files(work: Path, csv_seed: dict[str, bytes], data: st.DataObject) -> None:
     folder = work / "csv"
@@ -207,6 +233,7 @@ def bag_seeds(work: Path, bag_tools: Any) -> dict[str, bytes]:
     return {"ros1": ros1, "mcap": next(mcap_dir.glob("*.mcap")).read_bytes()}
 
 
+@PER_READER
 @given(data=st.data(), kind=st.sampled_from(["ros1", "mcap"]))
 def test_bags_mutated_or_truncated(
     work: Path, bag_seeds: dict[str, bytes], data: st.DataObject, kind: str
