@@ -15,7 +15,7 @@ RUN=${RUN:-${TMPDIR:-/tmp}/corobot-shipped-ppo}
 DEST=corobot_env/data/policies
 NAME=ppo-campus-easy
 rm -rf "$RUN"
-"$PY" -m corobot_env.cli train --config "$DEST/$NAME.train.toml" --out "$RUN" --no-progress
+"$PY" -m corobot_env.cli train --config "$DEST/$NAME.train.toml" --out "$RUN" --quiet
 SRC=$("$PY" -m corobot_env.baselines.rl.select "$RUN")
 echo "shipping $SRC"
 for ext in zip vecnormalize.npz json; do cp "$SRC.$ext" "$DEST/$NAME.$ext"; done

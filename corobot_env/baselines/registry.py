@@ -50,7 +50,7 @@ def _make_ppo(path: str | None = None, **kwargs: Any) -> Policy:
         where = path if path is not None else "corobot_env/data/policies/ppo-*.zip"
         raise BaselineError(
             f"policy 'ppo': no trained model at {where}; train one with `corobot train` "
-            "(needs `pip install 'corobot-env[rl]'`) and pass --policy-arg ppo:path=MODEL.zip"
+            "(needs `pip install 'corobot-env[rl]'`) and pass it as ppo:MODEL.zip"
         )
     try:
         from corobot_env.baselines.rl.checkpoints import load_policy

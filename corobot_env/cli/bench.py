@@ -36,7 +36,10 @@ OUTPUT_FOLDERS = ("out",)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot bench``."""
     parser.add_argument("--suite", required=True, help="shipped suite name or suite JSON path")
-    parser.add_argument("--policies", default="rhc,dwa,astar-pp,apf", help="comma-separated")
+    parser.add_argument(
+        "--policies", default="rhc,dwa,astar-pp,apf",
+        help="comma-separated registry names; a trained model as NAME:PATH (ppo:runs/ppo.zip)",
+    )  # fmt: skip
     parser.add_argument(
         "--seeds", type=positive_int, default=3, help="seeds per (policy, scenario)"
     )
@@ -47,7 +50,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="which scenarios (default: the test split)",
     )  # fmt: skip
     parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")
-    parser.add_argument("--executor", choices=EXECUTORS, default="process")
+    parser.add_argument(
+        "--executor", choices=EXECUTORS, default="process",
+        help="where episodes run: worker processes (default), this process, or Ray",
+    )  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
     parser.add_argument("--safety-distance", type=float, default=None, metavar="M",
@@ -103,6 +109,26 @@ def _check_types(pol: str, params: Any, values: dict[str, Any]) -> None:
                 f"--policy-arg {pol}:{key}={value!r}: {key} is {type(old).__name__} "
                 f"(now {old!r}), not {type(value).__name__}"
             )
+
+
+def parse_policy_specs(specs: list[str]) -> tuple[list[str], dict[str, str]]:
+    """``["rhc", "ppo:runs/ppo.zip"]`` → (["rhc", "ppo"], {"ppo": "runs/ppo.zip"}).
+
+    ``NAME:PATH`` is the one policy-spec syntax of ``corobot eval --policy`` and ``corobot bench
+    --policies``: a trained model for ``ppo``/``sac`` (``--policy-arg ppo:path=PATH`` still
+    works: it is an ordinary parameter override).
+    """
+    names: list[str] = []
+    paths: dict[str, str] = {}
+    for spec in specs:
+        name, sep, path = spec.partition(":")
+        name = name.strip().lower()
+        if sep and not path:
+            raise EvaluationError(f"--policies {spec!r}: NAME:PATH needs a path after ':'")
+        if sep:
+            paths[name] = path
+        names.append(name)
+    return names, paths
 
 
 def policy_kwargs(policies: list[str], overrides: list[str]) -> dict[str, dict[str, Any]]:
@@ -178,13 +204,16 @@ def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, A
     from corobot_env.evaluation import bench
     from corobot_env.evaluation.episode import SAFETY_DISTANCE_M
 
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    specs = [p.strip() for p in args.policies.split(",") if p.strip()]
+    policies, paths = parse_policy_specs(specs)
     unknown = [p for p in policies if p not in POLICIES]
     if unknown:
         raise EvaluationError(
             f"unknown policy {unknown[0]!r}; known policies: {', '.join(POLICIES)}"
         )
     kwargs = policy_kwargs(policies, args.policy_arg)
+    for name, path in paths.items():
+        kwargs.setdefault(name, {})["path"] = path
     env_kwargs = {"max_episode_steps": args.max_steps} if args.max_steps else {}
     safety = SAFETY_DISTANCE_M if args.safety_distance is None else args.safety_distance
     ids = args.scenarios.split(",") if args.scenarios else None

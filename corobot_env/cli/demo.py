@@ -21,6 +21,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -71,8 +72,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="scenario id or SUITE:ID (default: the suite's first test scenario, thesis-A-B)",
     )  # fmt: skip
     add("--world", default=None, help="run on a world without a suite (start/goal or drawn)")
-    add("--start", type=_floats(3, "--start"), default=None, metavar="N,E,YAW",
-        help="world mode: start, m and rad (clockwise from North)")  # fmt: skip
+    add("--start", type=_floats(3, "--start"), default=None, metavar="N,E,YAW_DEG",
+        help="world mode: start, m, m and yaw in degrees clockwise from North")  # fmt: skip
     add("--goal", type=_floats(2, "--goal"), default=None, metavar="N,E", help="world mode: goal")
     add("--seed", type=int, default=0, help="env and policy seed (default 0)")
     add("--max-steps", type=int, default=3000,
@@ -83,7 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the policy stops this close to B by its pose estimate, m (default 0.15)")  # fmt: skip
     add("--panels", default="0.25,0.5,0.75,1", help="fractions of the run shown as snapshots")
     add("--no-animation", action="store_true", help="skip closed_loop.gif")
-    add("--quiet", action="store_true", help="no progress bar")
+    add("--quiet", action="store_true", help="no progress lines or bar")
 
 
 def _config(args: argparse.Namespace) -> object:
@@ -97,7 +98,7 @@ def _config(args: argparse.Namespace) -> object:
         suite=args.suite,
         scenario=args.scenario,
         world=args.world,
-        start=args.start,
+        start=_start_rad(args.start),
         goal=args.goal,
         map_access=args.map_access,
         prior_map=args.prior_map,
@@ -111,6 +112,14 @@ def _config(args: argparse.Namespace) -> object:
         animation=not args.no_animation,
         progress=not args.quiet,
     )
+
+
+def _start_rad(start: tuple[float, ...] | None) -> tuple[float, float, float] | None:
+    """``--start N,E,YAW_DEG`` → (N m, E m, yaw rad): degrees at the edge, radians inside."""
+    if start is None:
+        return None
+    n, e, yaw_deg = start
+    return (n, e, math.radians(yaw_deg))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -43,7 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="episodes (default: one per scenario of the split)",
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument("--split", choices=("train", "test"), default="test")
+    parser.add_argument(
+        "--split", choices=("train", "test"), default="test", help="which scenarios (test)"
+    )
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument(
         "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"

@@ -42,8 +42,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--far-m", type=float, default=1.5, help="field saturation, m (1.5)")
     parser.add_argument("--no-return-free-m", type=float, default=10.0, help="m (default 10)")
-    parser.add_argument("--ground", choices=("band", "none"), default="band")
-    parser.add_argument("--planar", choices=("auto", "yes", "no"), default="auto")
+    parser.add_argument(
+        "--ground", choices=("band", "none"), default="band",
+        help="returns below the height band are ground, not obstacles (band), or none are",
+    )  # fmt: skip
+    parser.add_argument(
+        "--planar", choices=("auto", "yes", "no"), default="auto",
+        help="2-D scans extruded over the band: detect (auto), force or refuse",
+    )  # fmt: skip
     parser.add_argument(
         "--no-surface", action="store_true", help="skip the isosurface statistics (faster)"
     )

@@ -28,7 +28,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument("--config", type=Path, default=None, help="TOML or JSON train config")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs (default 2)")
-    parser.add_argument("--vec-env", choices=("subproc", "dummy"), default=None)
+    parser.add_argument(
+        "--vec-env", choices=("subproc", "dummy"), default=None,
+        help="envs in worker processes (subproc) or in this one (dummy); default: config's",
+    )  # fmt: skip
     parser.add_argument(
         "--resume",
         type=Path,
@@ -37,7 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="continue from this checkpoint (.zip, stem or run folder)",
     )
     parser.add_argument("--max-wall-s", type=float, default=None, help="stop after this, s")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--quiet", "--no-progress", dest="no_progress", action="store_true",
+        help="no progress bar (--no-progress: the same, its older name)",
+    )  # fmt: skip
 
 
 def build_config(args: argparse.Namespace) -> Any:

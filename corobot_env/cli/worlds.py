@@ -26,13 +26,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b.add_argument("--png", type=Path, help="write a top view of the whole world here")
     c = sub.add_parser("crop", help="crop a world's source cloud to a box (N0 N1 E0 E1, m)")
     c.add_argument("world", help="shipped world name, or a CLOUD.npz or log path")
-    c.add_argument("--box", type=float, nargs=4, required=True, metavar=("N0", "N1", "E0", "E1"))
+    c.add_argument("--box", type=float, nargs=4, required=True, metavar=("N0", "N1", "E0", "E1"),
+                   help="the box to keep, local NED m")  # fmt: skip
     c.add_argument("--origin-margin", type=float, default=10.0, help="m around the box")
     c.add_argument("--out", type=Path, required=True, help="CLOUD.npz to write")
     s = sub.add_parser("suites", help="generate the campus-easy, campus-hard and thesis suites")
-    s.add_argument("--world", default="freiburg-campus")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--out", type=Path, default=Path("corobot_env/worlds/suites"))
+    s.add_argument("--world", default="freiburg-campus", help="world the suites are proved on")
+    s.add_argument("--seed", type=int, default=0, help="seed of the scenario draws (default 0)")
+    s.add_argument("--out", type=Path, default=Path("."),
+                   help="folder for the suite JSON files (default: working directory)")  # fmt: skip
     s.add_argument("--only", nargs="*", help="generate only these suites")
     k = sub.add_parser("check", help="validate a suite and re-prove its scenarios")
     k.add_argument("suite", help="shipped suite name or path")

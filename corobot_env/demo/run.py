@@ -10,9 +10,12 @@ figures into the output folder.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -131,12 +134,14 @@ def run_demo(config: DemoConfig, out_dir: str | Path | None = None) -> DemoResul
 
     wall0 = time.perf_counter()
     setup = resolve(config)
-    env = _make(setup, config)
-    scenario = setup.scenario if setup.scenario is not None else world_scenario(env, config)
-    ctx = demo_context(env, scenario, config, setup.map_access)
+    with _stage(config, "world (build or cache load)"):
+        env = _make(setup, config)
+        scenario = setup.scenario if setup.scenario is not None else world_scenario(env, config)
+    with _stage(config, f"prior map ({config.prior_map})" if setup.map_access == "prior" else ""):
+        ctx = demo_context(env, scenario, config, setup.map_access)
     policy = RHCPolicy(config.rhc_params(), settings=config.policy_settings())
-    bar = _progress(config)
-    tracer = TracingPolicy(policy, on_step=lambda _: bar.update(1))
+    bar = _LazyBar(config)  # its clock starts at the first step: reset and first plan apart
+    tracer = TracingPolicy(policy, on_step=lambda _: bar.update())
     try:
         result = run_episode(
             env, tracer, scenario, config.seed, map_access=setup.map_access,
@@ -164,13 +169,41 @@ def _make(setup: Setup, config: DemoConfig) -> Any:
         raise DemoError(f"demo: {exc}") from exc
 
 
-def _progress(config: DemoConfig) -> Any:
-    from tqdm import tqdm
+@contextlib.contextmanager
+def _stage(config: DemoConfig, what: str) -> Iterator[None]:
+    """One progress line for a long stage (``what``: "" for none), with its time."""
+    if not (config.progress and what):
+        yield
+        return
+    print(f"  {what} …", end="", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    yield
+    print(f" {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
 
-    return tqdm(
-        total=config.max_steps, unit="step", desc="closed loop", disable=not config.progress,
-        leave=False, mininterval=0.5,
-    )  # fmt: skip
+
+class _LazyBar:
+    """The episode's step bar, opened at the first step (so setup never counts as steps)."""
+
+    def __init__(self, config: DemoConfig) -> None:
+        self.config, self.t0 = config, time.perf_counter()
+        self.bar: Any = None
+
+    def update(self) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            if self.config.progress:
+                print(f"  episode start (policy reset, first plan) "
+                      f"{time.perf_counter() - self.t0:.1f} s", file=sys.stderr)  # fmt: skip
+            self.bar = tqdm(total=self.config.max_steps, unit="step", desc="  episode",
+                            disable=not self.config.progress, leave=False,
+                            mininterval=0.5, initial=1)  # fmt: skip
+            return
+        self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _trace(env: Any, tracer: TracingPolicy, result: Any, scenario: Any, setup: Setup) -> DemoTrace:
