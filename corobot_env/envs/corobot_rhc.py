@@ -561,10 +561,10 @@ def check_reset_options(options: Any) -> dict[str, Any]:
         raise EnvError(f"reset: unknown options {unknown}; allowed: {sorted(RESET_OPTIONS)}")
     world = options.get("world")
     if world is not None and not isinstance(world, (str, os.PathLike, World)):
-        raise EnvError(f"reset: options['world'] must be a world name or path, got {world!r}")
+        raise EnvError(f"reset: world must be a world name or path, got {world!r}")
     scenario = options.get("scenario")
     if scenario is not None and (isinstance(scenario, (int, float, bytes)) or not scenario):
-        raise EnvError(f"reset: options['scenario'] must be a Scenario or an id, got {scenario!r}")
+        raise EnvError(f"reset: scenario must be a Scenario, its dict or an id, got {scenario!r}")
     return dict(options)
 
 
