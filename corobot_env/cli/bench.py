@@ -30,15 +30,24 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from corobot_env.cli._checks import positive_int
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import EXECUTORS
+
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot bench``."""
     parser.add_argument("--suite", required=True, help="shipped suite name or suite JSON path")
-    parser.add_argument("--policies", default="rhc,dwa,astar-pp,apf", help="comma-separated")
-    parser.add_argument("--seeds", type=int, default=3, help="seeds per (policy, scenario)")
+    parser.add_argument(
+        "--policies", default="rhc,dwa,astar-pp,apf",
+        help="comma-separated registry names; a trained model as NAME:PATH (ppo:runs/ppo.zip)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seeds", type=positive_int, default=3, help="seeds per (policy, scenario)"
+    )
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
@@ -46,12 +55,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="which scenarios (default: the test split)",
     )  # fmt: skip
     parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")
-    parser.add_argument("--executor", choices=EXECUTORS, default="process")
+    parser.add_argument(
+        "--executor", choices=EXECUTORS, default="process",
+        help="where episodes run: worker processes (default), this process, or Ray",
+    )  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
     parser.add_argument("--safety-distance", type=float, default=None, metavar="M",
                         help="unsafe_time_frac threshold, m (default 0.2)")  # fmt: skip
-    parser.add_argument("--max-steps", type=int, default=None, help="env time limit, steps")
+    parser.add_argument(
+        "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"
+    )
     parser.add_argument(
         "--policy-arg", action="append", default=[], metavar="POLICY:KEY=VALUE",
         help="override one parameter, e.g. dwa:w_heading=0.8 (repeatable)",
@@ -100,6 +114,26 @@ def _check_types(pol: str, params: Any, values: dict[str, Any]) -> None:
                 f"--policy-arg {pol}:{key}={value!r}: {key} is {type(old).__name__} "
                 f"(now {old!r}), not {type(value).__name__}"
             )
+
+
+def parse_policy_specs(specs: list[str]) -> tuple[list[str], dict[str, str]]:
+    """``["rhc", "ppo:runs/ppo.zip"]`` → (["rhc", "ppo"], {"ppo": "runs/ppo.zip"}).
+
+    ``NAME:PATH`` is the one policy-spec syntax of ``corobot eval --policy`` and ``corobot bench
+    --policies``: a trained model for ``ppo``/``sac`` (``--policy-arg ppo:path=PATH`` still
+    works: it is an ordinary parameter override).
+    """
+    names: list[str] = []
+    paths: dict[str, str] = {}
+    for spec in specs:
+        name, sep, path = spec.partition(":")
+        name = name.strip().lower()
+        if sep and not path:
+            raise EvaluationError(f"--policies {spec!r}: NAME:PATH needs a path after ':'")
+        if sep:
+            paths[name] = path
+        names.append(name)
+    return names, paths
 
 
 def policy_kwargs(policies: list[str], overrides: list[str]) -> dict[str, dict[str, Any]]:
@@ -175,13 +209,16 @@ def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, A
     from corobot_env.evaluation import bench
     from corobot_env.evaluation.episode import SAFETY_DISTANCE_M
 
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    specs = [p.strip() for p in args.policies.split(",") if p.strip()]
+    policies, paths = parse_policy_specs(specs)
     unknown = [p for p in policies if p not in POLICIES]
     if unknown:
         raise EvaluationError(
             f"unknown policy {unknown[0]!r}; known policies: {', '.join(POLICIES)}"
         )
     kwargs = policy_kwargs(policies, args.policy_arg)
+    for name, path in paths.items():
+        kwargs.setdefault(name, {})["path"] = path
     env_kwargs = {"max_episode_steps": args.max_steps} if args.max_steps else {}
     safety = SAFETY_DISTANCE_M if args.safety_distance is None else args.safety_distance
     ids = args.scenarios.split(",") if args.scenarios else None

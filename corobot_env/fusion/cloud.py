@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from corobot_env.core.files import atomic_write, read_npz
+from corobot_env.core.files import atomic_write
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.types import F64, I64, Bool, Trajectory
 
@@ -116,8 +116,23 @@ class PointCloud:
     def load(cls, path: str | os.PathLike[str]) -> PointCloud:
         """Read a ``CLOUD.npz`` written by :meth:`save`; raises :class:`LogError` if invalid."""
         path = Path(path)
-        data = read_npz(path, LogError, "CLOUD.npz")
-        schema = int(data.get("schema", -1))
+        try:
+            return cls._load(path)
+        except LogError:
+            raise
+        except Exception as exc:  # a damaged or foreign file fails in many ways: all are bad input
+            raise LogError(
+                f"{path}: not a readable CLOUD.npz ({type(exc).__name__}: {exc})"
+            ) from exc
+
+    @classmethod
+    def _load(cls, path: Path) -> PointCloud:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        try:
+            schema = int(data.get("schema", -1))
+        except (TypeError, ValueError):
+            schema = -1
         if schema != SCHEMA_VERSION:
             raise LogError(
                 f"{path}: CLOUD.npz schema {schema}, this version reads {SCHEMA_VERSION}"

@@ -7,6 +7,9 @@ picks one (``None`` leaves a stream out). Time stamps are the header stamps (int
 receive times; a topic whose header stamps are all zero falls back to receive times, with a
 warning. Orientation is converted ENU/FLU → NED/FRD; the IMU's mounting rotation is the
 rig's job and is not applied here (its ``frame_id`` is kept in ``metadata["frame_ids"]``).
+A ROS 2 bag that was never closed (no ``metadata.yaml``, an MCAP file without its summary or
+cut anywhere) is read up to its last committed record (:mod:`.bag_salvage`), with a warning
+and a ``truncated`` issue saying what was read and what was lost.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.readers import _rosmsgs as rm
 from corobot_env.fusion.readers._common import Issues, drop_unsorted
 from corobot_env.fusion.readers._no_return import reading_fates
+from corobot_env.fusion.readers.bag_salvage import SalvagedBag, open_salvaged, storage_file
 from corobot_env.fusion.types import SensorLog
 
 _ROWS: dict[str, Callable[[Any], tuple[float, ...] | None]] = {
@@ -71,11 +75,32 @@ def _open(path: Path) -> Any:
         reader = AnyReader(paths, default_typestore=get_typestore(Stores.LATEST))
         reader.open()
     except Exception as exc:  # rosbags raises many types for damaged files
+        storage = storage_file(path)
+        if storage is not None:  # an unclosed or cut ROS 2 bag: read its committed part
+            salvaged = open_salvaged(storage)
+            warnings.warn(salvaged.loss, stacklevel=3)
+            return salvaged
         raise LogError(
             f"{path}: cannot open the bag, truncated or corrupt ({exc}); a truncated ROS 1 bag "
             "may be recovered with `rosbag reindex`"
         ) from exc
     return reader
+
+
+def _msgcount(conn: Any) -> int:
+    """A connection's message count as the bag's metadata states it (0 when not a count).
+
+    Only used to rank topics of one type; a ``metadata.yaml`` with ``message_count: lots`` or
+    ``1e3`` must not end the read.
+    """
+    value = getattr(conn, "msgcount", 0)
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        return 0
+    try:
+        count = int(value)
+    except (TypeError, ValueError, OverflowError):
+        return 0
+    return max(count, 0)
 
 
 def _choose_topics(
@@ -86,7 +111,7 @@ def _choose_topics(
     count: dict[str, int] = {}
     types: dict[str, str] = {}
     for c in conns:
-        count[c.topic] = count.get(c.topic, 0) + int(c.msgcount)
+        count[c.topic] = count.get(c.topic, 0) + _msgcount(c)
         types[c.topic] = c.msgtype
     present = ", ".join(f"{t} ({types[t]})" for t in sorted(types)) or "none"
     asked = dict(topics or {})
@@ -262,6 +287,8 @@ def read_rosbag(
     path = Path(path)
     issues = Issues(str(path), strict=strict)
     reader = _open(path)
+    if isinstance(reader, SalvagedBag):
+        issues.add("end of bag", reader.loss.split(": ", 1)[-1], "truncated")
     try:
         chosen, others = _choose_topics(reader, topics, str(path))
         accs = _read_all(reader, chosen, issues)

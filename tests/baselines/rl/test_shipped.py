@@ -9,16 +9,18 @@ import numpy as np
 import pytest
 
 import corobot_env  # noqa: F401
-from corobot_env.baselines.rl.checkpoints import load_policy, shipped_policy_path, stem_of
+from corobot_env.baselines.rl.checkpoints import shipped_policy_path, stem_of
 from corobot_env.baselines.rl.layout import digest, env_layout
+from corobot_env.baselines.rl.loader import load_policy
 
 
 def test_shipped_policy_files_are_complete_and_small() -> None:
     model = shipped_policy_path("ppo")
     stem = stem_of(model)
-    for suffix in (".vecnormalize.pkl", ".json", ".curve.png", ".eval.json", ".train.toml"):
+    for suffix in (".vecnormalize.npz", ".json", ".curve.png", ".eval.json", ".train.toml"):
         assert stem.with_name(stem.name + suffix).is_file(), suffix
     assert model.stat().st_size < 400_000  # a small MLP, "a few hundred kB at most"
+    assert not list(model.parent.glob("*.pkl"))  # nothing that would need unpickling
 
 
 def test_shipped_policy_matches_this_env_and_drives_it() -> None:
