@@ -24,10 +24,11 @@ from corobot_env.baselines.controller import (
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.localize import LocalizeParams, Localizer, ScanMatcher, ScanMatchParams
 from corobot_env.baselines.maps import ClearanceMap, Occupancy, PointClearanceMap
-from corobot_env.baselines.policy import Overlay, Policy, PolicyContext, SB3Policy
+from corobot_env.baselines.policy import Overlay, Policy, PolicyContext
 from corobot_env.baselines.rhc import Plan, PlanStatus, RHCPlanner
 from corobot_env.baselines.rhc_params import RHCParams
 from corobot_env.baselines.rhc_policy import RHCPolicy, RHCPolicyParams
+from corobot_env.baselines.rl.sb3_policy import SB3Policy
 
 __all__ = [
     "BaselineError",

@@ -19,7 +19,6 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -162,59 +161,3 @@ def goal_ned(observation: Observation) -> npt.NDArray[np.float64]:
     n, e, psi = (float(x) for x in np.asarray(observation["pose"], dtype=np.float64)[:3])
     rng, bearing = (float(x) for x in np.asarray(observation["goal"], dtype=np.float64)[:2])
     return np.array([n + rng * math.cos(psi + bearing), e + rng * math.sin(psi + bearing)])
-
-
-class SB3Policy:
-    """A stable-baselines3 model behind the :class:`Policy` protocol.
-
-    Args:
-        model: anything with ``predict(obs, deterministic=True) -> (action, state)``.
-        vecnormalize: anything with the ``normalize_obs`` the model was trained with (an SB3
-            ``VecNormalize`` or :class:`~corobot_env.baselines.rl.obs_stats.ObsStats`), or None.
-        deterministic: passed to ``predict``.
-    """
-
-    def __init__(self, model: Any, vecnormalize: Any = None, *, deterministic: bool = True):
-        if not callable(getattr(model, "predict", None)):
-            raise BaselineError(f"SB3Policy needs a model with predict(), got {type(model)}")
-        self.model, self.vecnormalize, self.deterministic = model, vecnormalize, deterministic
-        self.context = PolicyContext()
-
-    @classmethod
-    def load(cls, path: str, algo: str = "PPO", vecnormalize_path: str | None = None) -> SB3Policy:
-        """Load a saved model (``STEM.zip`` + ``STEM.json`` + ``STEM.vecnormalize.npz``).
-
-        Goes through :func:`corobot_env.baselines.rl.checkpoints.load_policy`, which runs no
-        code from the files (pickled entries are rebuilt, ``.pkl`` statistics refused);
-        ``vecnormalize_path`` is accepted for compatibility and must be the checkpoint's own
-        statistics file. Needs the ``rl`` extra.
-        """
-        try:
-            from corobot_env.baselines.rl import checkpoints
-        except ImportError as exc:
-            raise BaselineError(
-                "SB3Policy.load needs stable-baselines3: pip install 'corobot-env[rl]'"
-            ) from exc
-        own = checkpoints.vecnormalize_path(checkpoints.stem_of(path))
-        if vecnormalize_path is not None and Path(vecnormalize_path) != own:
-            raise BaselineError(
-                f"SB3Policy.load: statistics {vecnormalize_path} are not the checkpoint's own "
-                f"({own})"
-            )
-        policy: SB3Policy = checkpoints.load_policy(path, algo.lower())
-        return policy
-
-    def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
-        """Start an episode (a feed-forward SB3 model keeps no episode state)."""
-        self.context = context if context is not None else PolicyContext()
-
-    def act(self, observation: Observation) -> npt.NDArray[np.float32]:
-        """``predict`` on the (normalised) observation, clipped to [−1, 1] float32 (2,)."""
-        obs: Any = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
-        if self.vecnormalize is not None:
-            obs = self.vecnormalize.normalize_obs(obs)
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
-        action = np.asarray(action, dtype=np.float32).reshape(-1)
-        if action.shape != (2,) or not np.all(np.isfinite(action)):
-            raise BaselineError(f"the SB3 model returned action {action!r}; expected 2 finite")
-        return np.clip(action, -1.0, 1.0).astype(np.float32)

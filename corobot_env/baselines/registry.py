@@ -34,7 +34,7 @@ POLICIES: dict[str, tuple[str, str]] = {
     "dwa": ("corobot_env.baselines.dwa", "DWAPolicy"),
     "astar-pp": ("corobot_env.baselines.astar_pp", "AStarPPPolicy"),
     "apf": ("corobot_env.baselines.apf", "ApfPolicy"),
-    "ppo": ("corobot_env.baselines.policy", "SB3Policy"),
+    "ppo": ("corobot_env.baselines.rl.sb3_policy", "SB3Policy"),
 }
 
 
@@ -53,7 +53,7 @@ def _make_ppo(path: str | None = None, **kwargs: Any) -> Policy:
             "(needs `pip install 'corobot-env[rl]'`) and pass it as ppo:MODEL.zip"
         )
     try:
-        from corobot_env.baselines.rl.checkpoints import load_policy
+        from corobot_env.baselines.rl.sb3_policy import load_policy
     except ImportError as exc:
         raise BaselineError(
             "policy 'ppo' needs stable-baselines3: pip install 'corobot-env[rl]'"

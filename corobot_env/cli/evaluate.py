@@ -72,7 +72,8 @@ def make_policy(spec: str, env: Any) -> tuple[Any, str, dict[str, Any]]:
     if path is not None and name not in RL_ALGOS:
         raise RLError(f"--policy {spec!r}: a checkpoint path needs ppo: or sac:")
     if name in RL_ALGOS and (path is not None or name == "ppo"):
-        from corobot_env.baselines.rl.checkpoints import load_policy, shipped_policy_path
+        from corobot_env.baselines.rl.checkpoints import shipped_policy_path
+        from corobot_env.baselines.rl.sb3_policy import load_policy
 
         target = Path(path) if path is not None else shipped_policy_path(name)
         policy = load_policy(target, name, env=env)

@@ -11,10 +11,11 @@ from scipy.spatial import cKDTree
 
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import PointClearanceMap
-from corobot_env.baselines.policy import Policy, PolicyContext, SB3Policy, goal_ned
+from corobot_env.baselines.policy import Policy, PolicyContext, goal_ned
 from corobot_env.baselines.rhc import PlanStatus
 from corobot_env.baselines.rhc_params import RHCParams
 from corobot_env.baselines.rhc_policy import RHCPolicy, RHCPolicyParams
+from corobot_env.baselines.rl.sb3_policy import SB3Policy
 
 FAR = np.array([[100.0, 100.0, 0.0]])  # a map with nothing nearby
 

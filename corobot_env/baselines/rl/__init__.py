@@ -8,7 +8,8 @@ SB3 glue only: no algorithm is re-implemented here.
   goal as range/sin/cos, velocity), so a model reads the env's raw observation.
 - :mod:`.envs`: scenario sampling from a suite's train split, curriculum, ``VecNormalize``.
 - :mod:`.train`: ``train(config, out, resume=None)``.
-- :mod:`.checkpoints`: save/load (zip + VecNormalize statistics + JSON sidecar), ``load_policy``.
+- :mod:`.checkpoints`: save/load (zip + statistics + JSON sidecar).
+- :mod:`.sb3_policy`: ``SB3Policy`` and ``load_policy``.
 - :mod:`.layout`: the observation-layout fingerprint checked before a model is used.
 - :mod:`.curve`: the training-curve PNG.
 
@@ -23,13 +24,10 @@ from corobot_env.baselines.rl.errors import LayoutMismatchError, RLError
 from corobot_env.core.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from corobot_env.baselines.rl.checkpoints import (
-        load_policy,
-        read_checkpoint,
-        shipped_policy_path,
-    )
+    from corobot_env.baselines.rl.checkpoints import read_checkpoint, shipped_policy_path
     from corobot_env.baselines.rl.config import TrainConfig
     from corobot_env.baselines.rl.features import CorobotFeatures
+    from corobot_env.baselines.rl.sb3_policy import load_policy
     from corobot_env.baselines.rl.train import TrainResult, train
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)

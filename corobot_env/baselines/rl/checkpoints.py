@@ -23,8 +23,8 @@ import numpy as np
 
 from corobot_env.baselines.rl.config import ALGOS
 from corobot_env.baselines.rl.errors import RLError
-from corobot_env.baselines.rl.layout import check_layout, env_layout, layout_of
-from corobot_env.baselines.rl.obs_stats import load_stats, save_stats
+from corobot_env.baselines.rl.layout import check_layout, layout_of
+from corobot_env.baselines.rl.obs_stats import save_stats
 from corobot_env.baselines.rl.safe_load import custom_objects, refuse_pickle
 
 SIDECAR_FORMAT = "corobot-rl-model/1"
@@ -197,27 +197,6 @@ def load_model(
         )
     except (zipfile.BadZipFile, KeyError, OSError, RuntimeError, EOFError, ValueError) as exc:
         raise RLError(f"checkpoint {ckpt.model_path} cannot be loaded ({exc})") from exc
-
-
-def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -> Any:
-    """A checkpoint as an :class:`~corobot_env.baselines.policy.SB3Policy` (raw observations).
-
-    With ``env`` (a ``Corobot-RHC-v0``), the checkpoint's layout is checked against it first:
-    a model made for another observation layout raises
-    :class:`~corobot_env.baselines.rl.errors.LayoutMismatchError` saying what differs.
-    """
-    from corobot_env.baselines.policy import SB3Policy
-
-    ckpt = read_checkpoint(path, algo)
-    if env is not None:
-        current = env_layout(env, features=ckpt.layout.get("features"))
-        check_layout(ckpt.layout, current, f"checkpoint {ckpt.model_path}")
-    stats = load_stats(ckpt.vecnormalize_path) if ckpt.vecnormalize_path else None
-    spaces = (env.observation_space, env.action_space) if env is not None else None
-    model = load_model(ckpt, spaces=spaces)
-    policy = SB3Policy(model, stats)
-    policy.checkpoint = ckpt  # type: ignore[attr-defined]
-    return policy
 
 
 def shipped_policy_path(algo: str = "ppo") -> Path:

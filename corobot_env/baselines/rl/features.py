@@ -23,12 +23,16 @@ is scaled by a fixed range instead.
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+from typing import TYPE_CHECKING, Any
 
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch.nn import functional as F  # noqa: N812
+
+if TYPE_CHECKING:
+    from corobot_env.baselines.rl.config import TrainConfig
 
 REQUIRED_KEYS = ("goal", "scan", "scan_valid", "velocity")
 
@@ -72,3 +76,14 @@ class CorobotFeatures(BaseFeaturesExtractor):
         bearing = goal[:, 1:2]
         parts = [sectors / clip, rng, torch.sin(bearing), torch.cos(bearing)]
         return torch.cat([*parts, observations["velocity"]], dim=1)
+
+
+def policy_kwargs(config: TrainConfig) -> dict[str, Any]:
+    """``policy_kwargs`` of the SB3 model: the encoder and the MLP sizes."""
+    p = config.algo_params
+    return {
+        "features_extractor_class": CorobotFeatures,
+        "features_extractor_kwargs": dataclasses.asdict(config.features),
+        "net_arch": list(p.net_arch),
+        "log_std_init": p.log_std_init,
+    }

@@ -63,7 +63,7 @@ def custom_objects(
     """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    from corobot_env.baselines.rl.train import policy_kwargs
+    from corobot_env.baselines.rl.features import policy_kwargs
 
     sb3 = config.algo_params.sb3_kwargs()
     kwargs = policy_kwargs(config)

@@ -57,19 +57,6 @@ class TrainResult:
     curve_path: Path | None
 
 
-def policy_kwargs(config: TrainConfig) -> dict[str, Any]:
-    """``policy_kwargs`` of the SB3 model: the encoder and the MLP sizes."""
-    from corobot_env.baselines.rl.features import CorobotFeatures
-
-    p = config.algo_params
-    return {
-        "features_extractor_class": CorobotFeatures,
-        "features_extractor_kwargs": dataclasses.asdict(config.features),
-        "net_arch": list(p.net_arch),
-        "log_std_init": p.log_std_init,
-    }
-
-
 def _layout(venv: Any, config: TrainConfig) -> dict[str, Any]:
     beams = venv.get_attr("beam_angles", [0])[0]
     feats = dataclasses.asdict(config.features)
@@ -77,6 +64,8 @@ def _layout(venv: Any, config: TrainConfig) -> dict[str, Any]:
 
 
 def _new_model(config: TrainConfig, venv: Any, tb: str | None) -> Any:
+    from corobot_env.baselines.rl.features import policy_kwargs  # imports torch
+
     cls = algo_class(config.algo)
     return cls(
         "MultiInputPolicy",

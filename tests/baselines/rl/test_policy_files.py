@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from corobot_env.baselines.rl.checkpoints import load_policy, shipped_policy_path, stem_of
+from corobot_env.baselines.rl.checkpoints import shipped_policy_path, stem_of
 from corobot_env.baselines.rl.errors import RLError
 from corobot_env.baselines.rl.obs_stats import load_stats, save_stats
+from corobot_env.baselines.rl.sb3_policy import load_policy
 from corobot_env.cli import main
 
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import corobot_env  # noqa: F401
-from corobot_env.baselines.rl.checkpoints import load_policy, shipped_policy_path, stem_of
+from corobot_env.baselines.rl.checkpoints import shipped_policy_path, stem_of
 from corobot_env.baselines.rl.layout import digest, env_layout
+from corobot_env.baselines.rl.sb3_policy import load_policy
 
 
 def test_shipped_policy_files_are_complete_and_small() -> None:

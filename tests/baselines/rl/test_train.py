@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 import corobot_env  # noqa: F401
-from corobot_env.baselines.rl.checkpoints import load_model, load_policy, read_checkpoint
+from corobot_env.baselines.rl.checkpoints import load_model, read_checkpoint
 from corobot_env.baselines.rl.errors import LayoutMismatchError, RLError
+from corobot_env.baselines.rl.sb3_policy import load_policy
 from corobot_env.baselines.rl.train import train
 
 torch = pytest.importorskip("torch")

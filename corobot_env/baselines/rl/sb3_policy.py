@@ -1,0 +1,88 @@
+"""A stable-baselines3 model behind the :class:`~corobot_env.baselines.policy.Policy` protocol.
+
+The model is loaded through :func:`load_policy`, which runs
+no code from the files; this module itself imports neither torch nor SB3.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from corobot_env.baselines.errors import BaselineError
+from corobot_env.baselines.policy import Observation, PolicyContext
+from corobot_env.baselines.rl import checkpoints
+from corobot_env.baselines.rl.layout import check_layout, env_layout
+from corobot_env.baselines.rl.obs_stats import load_stats
+
+
+class SB3Policy:
+    """A stable-baselines3 model behind the :class:`Policy` protocol.
+
+    Args:
+        model: anything with ``predict(obs, deterministic=True) -> (action, state)``.
+        vecnormalize: anything with the ``normalize_obs`` the model was trained with (an SB3
+            ``VecNormalize`` or :class:`~corobot_env.baselines.rl.obs_stats.ObsStats`), or None.
+        deterministic: passed to ``predict``.
+    """
+
+    def __init__(self, model: Any, vecnormalize: Any = None, *, deterministic: bool = True):
+        if not callable(getattr(model, "predict", None)):
+            raise BaselineError(f"SB3Policy needs a model with predict(), got {type(model)}")
+        self.model, self.vecnormalize, self.deterministic = model, vecnormalize, deterministic
+        self.context = PolicyContext()
+
+    @classmethod
+    def load(cls, path: str, algo: str = "PPO", vecnormalize_path: str | None = None) -> SB3Policy:
+        """Load a saved model (``STEM.zip`` + ``STEM.json`` + ``STEM.vecnormalize.npz``).
+
+        Goes through :func:`load_policy`, which runs no
+        code from the files (pickled entries are rebuilt, ``.pkl`` statistics refused);
+        ``vecnormalize_path`` is accepted for compatibility and must be the checkpoint's own
+        statistics file. Needs the ``rl`` extra.
+        """
+        own = checkpoints.vecnormalize_path(checkpoints.stem_of(path))
+        if vecnormalize_path is not None and Path(vecnormalize_path) != own:
+            raise BaselineError(
+                f"SB3Policy.load: statistics {vecnormalize_path} are not the checkpoint's own "
+                f"({own})"
+            )
+        policy: SB3Policy = load_policy(path, algo.lower())
+        return policy
+
+    def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
+        """Start an episode (a feed-forward SB3 model keeps no episode state)."""
+        self.context = context if context is not None else PolicyContext()
+
+    def act(self, observation: Observation) -> npt.NDArray[np.float32]:
+        """``predict`` on the (normalised) observation, clipped to [−1, 1] float32 (2,)."""
+        obs: Any = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
+        if self.vecnormalize is not None:
+            obs = self.vecnormalize.normalize_obs(obs)
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        action = np.asarray(action, dtype=np.float32).reshape(-1)
+        if action.shape != (2,) or not np.all(np.isfinite(action)):
+            raise BaselineError(f"the SB3 model returned action {action!r}; expected 2 finite")
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -> Any:
+    """A checkpoint as an :class:`SB3Policy` (raw observations).
+
+    With ``env`` (a ``Corobot-RHC-v0``), the checkpoint's layout is checked against it first:
+    a model made for another observation layout raises
+    :class:`~corobot_env.baselines.rl.errors.LayoutMismatchError` saying what differs.
+    """
+    ckpt = checkpoints.read_checkpoint(path, algo)
+    if env is not None:
+        current = env_layout(env, features=ckpt.layout.get("features"))
+        check_layout(ckpt.layout, current, f"checkpoint {ckpt.model_path}")
+    stats = load_stats(ckpt.vecnormalize_path) if ckpt.vecnormalize_path else None
+    spaces = (env.observation_space, env.action_space) if env is not None else None
+    model = checkpoints.load_model(ckpt, spaces=spaces)
+    policy = SB3Policy(model, stats)
+    policy.checkpoint = ckpt  # type: ignore[attr-defined]
+    return policy
