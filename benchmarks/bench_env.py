@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
+import math
 import os
 import platform
 import pstats
@@ -38,6 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 import corobot_env
+import corobot_env.envs.lidar
 
 HERE = Path(__file__).resolve().parent
 IRSIM_DIR = HERE / "irsim"
@@ -95,6 +97,46 @@ def bench_vector(world: str, steps: int, mode: str, repeat: int) -> dict[str, An
     finally:
         envs.close()
     return {"world": world, "mode": mode, "env_steps_per_s": max(rates), "all": rates}
+
+
+def bench_cast(world: str, n_poses: int = 200) -> dict[str, Any]:
+    """CPU µs per exact 1081-beam scan (no noise) of each numba backend on random free poses.
+
+    Poses: cells of the world's observed free space ≥ 0.2 m from obstacles, random yaws (seeded);
+    the backends are checked equal on them (``max_abs_diff_m``).
+    """
+    from corobot_env.envs.lidar import _trace
+    from corobot_env.envs.lidar_boundary import boundary_index
+    from corobot_env.worlds import load_world
+
+    w = load_world(world)
+    g, params = w.truth, corobot_env.envs.lidar.LidarParams()
+    rng = np.random.default_rng(7)
+    idx = np.argwhere(w.free & (g.distance_m > 0.2))
+    sel = idx[rng.integers(len(idx), size=n_poses)]
+    poses = np.column_stack(
+        [
+            g.origin_ne + (sel + rng.random((n_poses, 2))) * g.resolution_m,
+            rng.uniform(-4, 4, n_poses),
+        ]
+    )
+    t0 = time.perf_counter()
+    boundary_index(g)
+    out: dict[str, Any] = {"world": world, "index_build_s": time.perf_counter() - t0}
+    ranges = {}
+    for backend in ("boundary", "numba"):
+        _trace(g, poses[:2], params, backend)  # compile / load the caches
+        best = math.inf
+        for _ in range(3):
+            c0 = time.process_time()
+            ranges[backend] = np.concatenate([_trace(g, p[None], params, backend) for p in poses])
+            best = min(best, time.process_time() - c0)
+        out[f"{backend}_us_per_scan"] = 1e6 * best / n_poses
+    a, b = ranges["boundary"], ranges["numba"]
+    both = np.isfinite(a) & np.isfinite(b)
+    out["max_abs_diff_m"] = float(np.max(np.abs(a[both] - b[both]), initial=0.0))
+    out["hit_mismatch"] = int(np.sum(np.isfinite(a) != np.isfinite(b)))
+    return out
 
 
 def write_irsim_map() -> None:
@@ -237,6 +279,12 @@ def main() -> None:
         "gymnasium": gym.__version__,
     }
     print(f"machine {out['machine']}; load average {out['load_avg_before']}")
+    cast = out["cast"] = bench_cast(args.worlds[-1])
+    print(
+        f"ray cast     {cast['world']:16s} {cast['boundary_us_per_scan']:8.0f} µs CPU per "
+        f"1081-beam scan (boundary cells; marching {cast['numba_us_per_scan']:.0f} µs; max |Δ| "
+        f"{cast['max_abs_diff_m']:.1e} m, {cast['hit_mismatch']} hit mismatches)"
+    )
     out["single"] = [bench_single(w, args.steps, args.repeat) for w in args.worlds]
     # steps/s is wall time (what a user sees); steps per CPU-second is this process's own CPU
     # time, the figure that survives a shared, loaded machine.

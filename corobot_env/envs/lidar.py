@@ -14,9 +14,11 @@ is the exact distance to the first occupied square along the beam. No return (no
 ``range_max`` in ``ranges`` and ``False`` in ``valid`` (DESIGN.md no-return rule). Noise and
 dropouts come only from the ``numpy.random.Generator`` passed in.
 
-Backends: a numba kernel (``@njit(cache=True)``) when numba is importable (measured: the numpy
-version cannot reach the env's ~150 µs per 1081-beam scan, see ``docs/env-models.md``), and an
-equivalent vectorised numpy fallback (same stepping rule, same results to rounding).
+Backends (all exact, equal to rounding; ``docs/env-models.md`` has the measurements): by default
+the boundary-cell cast of :mod:`.lidar_boundary` (numba; each nearby obstacle square projected
+onto the beam fan, ~2–3× faster than marching on the campus world), the marching numba kernel
+above (``backend="numba"``, the reference it is tested against), and a vectorised numpy version
+of the marching rule (``backend="numpy"``, used automatically without numba).
 
 >>> import numpy as np
 >>> angles = np.degrees(beam_angles(LidarParams()))
@@ -46,7 +48,10 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
+BACKENDS = ("auto", "boundary", "numba", "numpy")
+
 __all__ = [
+    "BACKENDS",
     "HAVE_NUMBA",
     "LidarParams",
     "beam_angles",
@@ -215,7 +220,9 @@ def cast_scan(
             sensor sits at the mount offset from it.
         params: beam geometry, limits, noise and mount.
         rng: the env's generator for noise and dropouts; ``None`` gives the exact ranges.
-        backend: ``"auto"`` (numba if available), ``"numba"`` or ``"numpy"``.
+        backend: ``"auto"`` (``"boundary"`` if numba is available, else ``"numpy"``),
+            ``"boundary"`` (the boundary-cell cast, :mod:`.lidar_boundary`), ``"numba"`` (the
+            marching kernel) or ``"numpy"`` (the marching rule, vectorised); all exact.
 
     Returns:
         ``(ranges, valid)``: (…, B) float64 ranges, m, from the sensor origin along each beam,
@@ -236,18 +243,25 @@ def _trace(
     grid: OccupancyGrid2D, poses: FloatArray, params: LidarParams, backend: str
 ) -> FloatArray:
     """Exact first-hit distances (P, B), m, for (P, 3) poses; ``inf`` where nothing is hit."""
-    if backend not in ("auto", "numba", "numpy"):
-        raise ModelError(f"cast_scan backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
-    if backend == "numba" and not HAVE_NUMBA:
-        raise ModelError("cast_scan backend='numba' needs numba installed (pip install numba)")
-    table = grid.cached("lidar_step_table", lambda: step_table(grid))
+    if backend not in BACKENDS:
+        raise ModelError(f"cast_scan backend must be one of {BACKENDS}, got {backend!r}")
+    if backend in ("boundary", "numba") and not HAVE_NUMBA:
+        raise ModelError(f"cast_scan backend={backend!r} needs numba installed (pip install numba)")
     res, t_max = grid.resolution_m, params.range_max_m
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    rel = _origins(poses, c, s, params) - grid.origin_ne
+    if backend in ("auto", "boundary") and HAVE_NUMBA:
+        from corobot_env.envs.lidar_boundary import trace_poses
+
+        return trace_poses(
+            grid, rel, poses[:, 2], _body_dirs(params), params.angle_min_rad,
+            params.angle_increment_rad, params.mount_yaw_rad, t_max,
+        )  # fmt: skip
+    table = grid.cached("lidar_step_table", lambda: step_table(grid))
     if backend == "numpy" or not HAVE_NUMBA:
         origins, dirs = sensor_rays(poses, params)
         rel = origins - grid.origin_ne
         return _trace_numpy(rel, dirs.reshape(-1, 2), table, res, t_max).reshape(dirs.shape[:2])
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    rel = _origins(poses, c, s, params) - grid.origin_ne
     body = _body_dirs(params)
     out = np.empty((poses.shape[0], params.n_beams))
     for k in range(poses.shape[0]):

@@ -25,6 +25,7 @@ AT_CM = LidarParams(mount_x_m=0.0)
 BACKENDS = [
     "numpy",
     pytest.param("numba", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="no numba")),
+    pytest.param("boundary", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="no numba")),
 ]
 
 
@@ -121,7 +122,7 @@ def test_pillar_shadows_the_wall(backend: str) -> None:
 @settings(max_examples=25)
 @given(
     st.floats(-3.8, 5.8), st.floats(-2.8, 4.8), st.floats(-math.pi, math.pi),
-    st.sampled_from(["numpy"] + (["numba"] if HAVE_NUMBA else [])),
+    st.sampled_from(["numpy"] + (["numba", "boundary"] if HAVE_NUMBA else [])),
 )  # fmt: skip
 def test_any_pose_in_a_box_is_exact(n: float, e: float, yaw: float, backend: str) -> None:
     ranges, valid = cast_scan(_ROOM, [n, e, yaw], AT_CM, backend=backend)

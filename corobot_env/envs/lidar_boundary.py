@@ -1,0 +1,331 @@
+"""The exact UTM-30LX cast by boundary cells: each nearby obstacle square is projected onto the fan.
+
+:func:`corobot_env.envs.lidar.cast_scan` marches every beam through the grid (sphere steps on
+the distance field, cell walks near obstacles). On the 6244 × 6069 campus truth that is about
+24,000 dependent table reads per 1081-beam scan, ~16 ns each in cache and ~30 ns out of it
+(``docs/env-models.md`` gives the measurement): far from the 100 µs a batched simulator needs.
+This module computes the same first-hit distances the other way round:
+
+1. Once per grid, :func:`boundary_index` keeps only the **boundary** occupied cells (an occupied
+   cell with a free 4-neighbour, or on the grid's edge) and buckets them by 32 × 32-cell tiles:
+   a ray from free space can only enter the occupied set through a boundary square, at the same
+   parameter as through any interior one. On the campus world that is 195,000 cells (1.5 MB of
+   int32 indices) instead of a 76 MB step table, and it stays in the CPU's cache.
+2. Per scan, tiles are visited ring by ring outward from the sensor's tile. A tile whose
+   angular span only holds beams already closer than the tile's nearest point is skipped
+   (occlusion culling); otherwise each of its squares gives the beams inside its angular span
+   (the circumscribed circle's, with a margin for the polynomial ``atan2``) and each such beam's
+   exact slab entry parameter ``t`` replaces the beam's range when smaller.
+
+The slab entry is computed with the same expression as the marching caster's cell crossing
+(``((i + o)·r − origin)·(1/d)``), so the ranges agree to rounding (≤ 1e-12 m; tested against the
+marching cast on many campus poses). A sensor inside an occupied cell reads 0 on every beam, as
+the marching cast does. Frames: grid-relative N-E metres (the grid's origin corner at 0).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from corobot_env.envs.grid import OccupancyGrid2D
+
+try:  # numba is optional: without it the marching numpy caster is used (lidar.py)
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    HAVE_NUMBA = False
+
+__all__ = ["TILE_CELLS", "BoundaryIndex", "boundary_index", "trace_boundary", "trace_poses"]
+
+TILE_CELLS = 32  # tile edge in cells (1.6 m at 5 cm): a few dozen squares per tile on campus
+_ATAN_MARGIN_RAD = 1e-4  # ≫ the polynomial atan2's 1e-5 rad error
+
+
+class BoundaryIndex(NamedTuple):
+    """Boundary occupied cells bucketed by tile (see the module docstring).
+
+    Attributes:
+        starts: (n_tiles + 1,) int64: the cells of tile ``k = ti·tiles_e + tj`` are
+            ``cells[starts[k]:starts[k + 1]]``.
+        cells: (K, 2) int32 ``[i, j]`` grid indices of boundary cells, grouped by tile.
+        tiles_n: tile rows (North).
+        tiles_e: tile columns (East).
+        occupied: the grid's (H, W) occupancy (for the sensor-inside-an-obstacle case).
+    """
+
+    starts: npt.NDArray[np.int64]
+    cells: npt.NDArray[np.int32]
+    tiles_n: int
+    tiles_e: int
+    occupied: npt.NDArray[np.bool_]
+
+
+def boundary_index(grid: OccupancyGrid2D) -> BoundaryIndex:
+    """The grid's :class:`BoundaryIndex`, built once per grid object and cached on it."""
+    return grid.cached("lidar_boundary_index", lambda: _build_index(grid.occupied))
+
+
+def _build_index(occ: npt.NDArray[np.bool_]) -> BoundaryIndex:
+    pad = np.pad(occ, 1, constant_values=False)
+    inner = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
+    ii, jj = np.nonzero(occ & ~inner)
+    tiles_n = -(-occ.shape[0] // TILE_CELLS)
+    tiles_e = -(-occ.shape[1] // TILE_CELLS)
+    tile = (ii // TILE_CELLS) * tiles_e + jj // TILE_CELLS
+    order = np.argsort(tile, kind="stable")
+    counts = np.bincount(tile, minlength=tiles_n * tiles_e)
+    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    cells = np.column_stack([ii[order], jj[order]]).astype(np.int32)
+    for arr in (starts, cells):
+        arr.setflags(write=False)
+    return BoundaryIndex(starts, cells, int(tiles_n), int(tiles_e), occ)
+
+
+def _atan2(y: float, x: float) -> float:
+    """atan2 by a degree-11 odd minimax polynomial, |error| < 1e-5 rad (no libm call)."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    if big == 0.0:
+        return 0.0
+    a = small / big
+    s = a * a
+    r = (((-0.0117212 * s + 0.05265332) * s - 0.11643287) * s + 0.19354346) * s - 0.33262347
+    r = (r * s + 0.99997726) * a
+    if ay > ax:
+        r = 0.5 * math.pi - r
+    if x < 0.0:
+        r = math.pi - r
+    return -r if y < 0.0 else r
+
+
+def _half_angle(radius: float, dist: float) -> float:
+    """An upper bound of asin(radius / dist), rad (π when the circle holds the sensor)."""
+    if dist <= radius * 2.0:
+        return math.pi
+    x = radius / dist  # ≤ 0.5, where asin(x) ≤ x + 0.2·x³
+    return x + 0.2 * x * x * x
+
+
+def _span(
+    theta: float, half: float, base: float, inc: float, n_beams: int, full: float
+) -> tuple[int, int, int, int]:
+    """Beam index ranges [a0, a1) and [b0, b1) whose directions may lie within theta ± half.
+
+    Beam b points at ``base − b·inc`` (NED angle); ``full`` is 2π/inc beams.
+    """
+    if half >= math.pi:
+        return 0, n_beams, 0, 0
+    c = (base - theta) / inc
+    c -= full * math.floor(c / full)  # the centre's beam index, in [0, full)
+    w = (half + _ATAN_MARGIN_RAD) / inc
+    a0, a1 = max(math.floor(c - w), 0), min(math.floor(c + w) + 1, n_beams)
+    b0, b1 = 0, 0
+    if c + w >= full:  # the part past 2π wraps to the first beams
+        b1 = min(math.floor(c + w - full) + 1, n_beams)
+    elif c - w < 0.0:  # the part below 0 wraps to the last beams
+        b0, b1 = max(math.floor(c - w + full), 0), n_beams
+    return a0, a1, b0, b1
+
+
+def trace_boundary(
+    on: float, oe: float, c: float, s: float, body: np.ndarray, heading: float,
+    angle_min: float, inc: float, res: float, t_max: float,
+    starts: np.ndarray, cells: np.ndarray, tiles_n: int, tiles_e: int,
+    occupied: np.ndarray, dirs: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """First-hit distance (m, ``inf`` for none) of every beam of one pose into ``out``.
+
+    ``(on, oe)`` is the sensor origin relative to the grid corner, m; ``(c, s)`` the cosine and
+    sine of the robot yaw; ``body`` the (B, 2) body-frame beam directions (with the mount yaw);
+    ``heading`` the robot yaw + mount yaw, rad (beam b's NED angle is
+    ``heading − angle_min − b·inc``, with ``angle_min`` and ``inc`` the ROS angle of beam 0 and
+    the increment, rad); ``res`` and ``t_max`` the cell edge and the range limit, m;
+    ``starts, cells, tiles_n, tiles_e, occupied`` the :class:`BoundaryIndex`; ``dirs`` a (B, 4)
+    scratch (dN, dE, 1/dN, 1/dE per beam); ``out`` the (B,) result.
+    """
+    n_beams = body.shape[0]
+    h, w = occupied.shape
+    for b in range(n_beams):
+        dn = c * body[b, 0] - s * body[b, 1]
+        de = s * body[b, 0] + c * body[b, 1]
+        dirs[b, 0], dirs[b, 1] = dn, de
+        dirs[b, 2] = 1.0 / dn if dn != 0.0 else math.inf
+        dirs[b, 3] = 1.0 / de if de != 0.0 else math.inf
+        out[b] = math.inf
+    si, sj = math.floor(on / res), math.floor(oe / res)
+    if 0 <= si < h and 0 <= sj < w and occupied[si, sj]:
+        for b in range(n_beams):
+            out[b] = 0.0
+        return
+    base = heading - angle_min
+    full = 2.0 * math.pi / inc
+    tile_m = TILE_CELLS * res
+    t_half = tile_m * math.sqrt(0.5)
+    c_half = res * math.sqrt(0.5)
+    ti0, tj0 = math.floor(on / tile_m), math.floor(oe / tile_m)
+    rings = math.ceil(t_max / tile_m) + 1
+    for k in range(rings + 1):
+        for ti in range(ti0 - k, ti0 + k + 1):
+            if ti < 0 or ti >= tiles_n:
+                continue
+            edge = ti == ti0 - k or ti == ti0 + k
+            step = 1 if edge else 2 * k
+            tj = tj0 - k
+            while tj <= tj0 + k:
+                if 0 <= tj < tiles_e:
+                    _tile(on, oe, ti, tj, tiles_e, tile_m, t_half, c_half, base, inc, full,
+                          res, t_max, starts, cells, dirs, out)  # fmt: skip
+                tj += step if step > 0 else 1
+
+
+def _tile(
+    on: float, oe: float, ti: int, tj: int, tiles_e: int, tile_m: float, t_half: float,
+    c_half: float, base: float, inc: float, full: float, res: float, t_max: float,
+    starts: np.ndarray, cells: np.ndarray, dirs: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """Project the boundary squares of tile (ti, tj) onto the beams (see the module docstring)."""
+    k = ti * tiles_e + tj
+    first, last = starts[k], starts[k + 1]
+    if first == last:
+        return
+    n_beams = out.shape[0]
+    lo_n, lo_e = ti * tile_m, tj * tile_m
+    gap_n = max(lo_n - on, 0.0, on - (lo_n + tile_m))
+    gap_e = max(lo_e - oe, 0.0, oe - (lo_e + tile_m))
+    near = math.sqrt(gap_n * gap_n + gap_e * gap_e)  # tile's nearest point to the sensor
+    if near >= t_max:
+        return
+    if near > 0.0:  # occlusion culling: skip when every beam of the span already hit nearer
+        cn, ce = lo_n + 0.5 * tile_m - on, lo_e + 0.5 * tile_m - oe
+        a0, a1, b0, b1 = _span(
+            _atan2(ce, cn), _half_angle(t_half, math.sqrt(cn * cn + ce * ce)), base, inc,
+            n_beams, full,
+        )  # fmt: skip
+        hidden = True
+        for b in range(a0, a1):
+            if out[b] > near:
+                hidden = False
+                break
+        if hidden:
+            for b in range(b0, b1):
+                if out[b] > near:
+                    hidden = False
+                    break
+        if hidden:
+            return
+    for q in range(first, last):
+        i, j = cells[q, 0], cells[q, 1]
+        cn, ce = (i + 0.5) * res - on, (j + 0.5) * res - oe
+        d = math.sqrt(cn * cn + ce * ce)
+        if d - c_half >= t_max:
+            continue
+        a0, a1, b0, b1 = _span(_atan2(ce, cn), _half_angle(c_half, d), base, inc, n_beams, full)
+        _slabs(i, j, on, oe, res, d - c_half, t_max, a0, a1, dirs, out)
+        _slabs(i, j, on, oe, res, d - c_half, t_max, b0, b1, dirs, out)
+
+
+def _slabs(
+    i: int, j: int, on: float, oe: float, res: float, near: float, t_max: float, b0: int,
+    b1: int, dirs: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """Beams b0..b1−1 against the closed square of cell (i, j): keep the nearer entry.
+
+    ``near`` is a lower bound of the square's distance: beams already nearer skip the test.
+    """
+    for b in range(b0, b1):
+        if out[b] <= near:
+            continue
+        dn, de = dirs[b, 0], dirs[b, 1]
+        if dn != 0.0:
+            ta = ((i + (0 if dn > 0 else 1)) * res - on) * dirs[b, 2]
+            tb = ((i + (1 if dn > 0 else 0)) * res - on) * dirs[b, 2]
+        elif i * res <= on <= (i + 1) * res:
+            ta, tb = -math.inf, math.inf
+        else:
+            continue
+        if de != 0.0:
+            tc = ((j + (0 if de > 0 else 1)) * res - oe) * dirs[b, 3]
+            td = ((j + (1 if de > 0 else 0)) * res - oe) * dirs[b, 3]
+        elif j * res <= oe <= (j + 1) * res:
+            tc, td = -math.inf, math.inf
+        else:
+            continue
+        enter, leave = max(ta, tc, 0.0), min(tb, td)
+        if enter <= leave and enter < out[b] and enter < t_max:
+            out[b] = enter
+
+
+if HAVE_NUMBA:  # numba resolves the callees by their module-level names
+    _inline = njit(cache=True, error_model="numpy", inline="always")
+    _atan2 = _inline(_atan2)
+    _half_angle = _inline(_half_angle)
+    _span = _inline(_span)
+    _slabs = _inline(_slabs)
+    _tile = _inline(_tile)
+    trace_boundary = njit(cache=True, error_model="numpy")(trace_boundary)
+
+
+def _trace_many(
+    rel: np.ndarray, c: np.ndarray, s: np.ndarray, heading: np.ndarray, body: np.ndarray,
+    angle_min: float, inc: float, res: float, t_max: float, starts: np.ndarray,
+    cells: np.ndarray, tiles_n: int, tiles_e: int, occupied: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`trace_boundary` for P poses (rows of ``out``).
+
+    The parallel build spreads them over the cores (numba ``prange``, numba's thread pool), the
+    serial one runs them in turn.
+    """
+    for k in _prange(rel.shape[0]):
+        dirs = np.empty((body.shape[0], 4))
+        trace_boundary(
+            rel[k, 0], rel[k, 1], c[k], s[k], body, heading[k], angle_min, inc, res, t_max,
+            starts, cells, tiles_n, tiles_e, occupied, dirs, out[k],
+        )  # fmt: skip
+
+
+_prange = range
+_trace_serial = _trace_many
+if HAVE_NUMBA:
+    from numba import prange as _prange
+
+    _trace_serial = njit(cache=True, error_model="numpy")(_trace_many)
+    _trace_many = njit(cache=True, error_model="numpy", parallel=True)(_trace_many)
+PARALLEL_MIN_POSES = 4  # fewer poses than this run on one thread (no thread-pool wake-up)
+
+
+def trace_poses(
+    grid: OccupancyGrid2D,
+    rel: npt.NDArray[np.float64],
+    yaw: npt.NDArray[np.float64],
+    body: npt.NDArray[np.float64],
+    angle_min: float,
+    inc: float,
+    mount_yaw: float,
+    t_max: float,
+) -> npt.NDArray[np.float64]:
+    """Exact first-hit distances (P, B), m (``inf``: none), of P sensor origins at once.
+
+    Args:
+        grid: the truth.
+        rel: (P, 2) sensor origins relative to the grid's corner, m.
+        yaw: (P,) robot yaws, rad (NED, clockwise from North).
+        body: (B, 2) body-frame beam directions (with the mount yaw).
+        angle_min: ROS angle of beam 0, rad.
+        inc: the beam increment, rad.
+        mount_yaw: the sensor's boresight relative to body x, rad.
+        t_max: range limit, m.
+    """
+    ix = boundary_index(grid)
+    out = np.empty((rel.shape[0], body.shape[0]))
+    kernel = _trace_many if rel.shape[0] >= PARALLEL_MIN_POSES else _trace_serial
+    kernel(
+        np.ascontiguousarray(rel), np.cos(yaw), np.sin(yaw), yaw + mount_yaw, body, angle_min,
+        inc, grid.resolution_m, t_max, ix.starts, ix.cells, ix.tiles_n, ix.tiles_e,
+        ix.occupied, out,
+    )  # fmt: skip
+    return out
