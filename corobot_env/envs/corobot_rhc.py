@@ -15,28 +15,12 @@ from gymnasium import spaces
 
 from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.envs import EnvError
-from corobot_env.envs.contacts import check_contact
-from corobot_env.envs.kinematics import (
-    DiffDriveParams,
-    action_to_wheel_speeds,
-    apply_wheel_limits,
-    body_twist,
-    diff_drive_step,
-)
-from corobot_env.envs.lidar import LidarParams, beam_angles, cast_scan
+from corobot_env.envs.batch import RobotBatch
+from corobot_env.envs.kinematics import DiffDriveParams
+from corobot_env.envs.lidar import LidarParams, beam_angles
 from corobot_env.envs.observation import build_observation, observation_bounds, observation_space
-from corobot_env.envs.rewards import RewardWeights, reward_terms, total_reward
-from corobot_env.envs.sensors import (
-    EncoderParams,
-    GpsParams,
-    GpsSim,
-    InsParams,
-    InsSim,
-    WheelEncoderSim,
-    due_times,
-    estimator_params_for,
-)
-from corobot_env.fusion.estimator import CorobotEkf
+from corobot_env.envs.rewards import RewardWeights
+from corobot_env.envs.sensors import EncoderParams, GpsParams, InsParams
 from corobot_env.worlds import World, WorldError
 
 F32 = npt.NDArray[np.float32]
@@ -267,8 +251,7 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
         self.observation_space = obs_space  # type: ignore[assignment]
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._bounds = observation_bounds(obs_space)
-        self._period_ns = round(self.config.control_period_s * 1e9)
-        self._scan_ns = round(1e9 / self.config.lidar.rate_hz)
+        self._batch = RobotBatch(self.config, [self.world])  # the one simulator, N = 1
         self._overlay: F64 | None = None
         self._window: Any = None
         self._top: Any = None  # the renderer, made on the first render()
@@ -286,19 +269,14 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
             raise EnvError(f"reset: unknown options {unknown}; allowed: {sorted(RESET_OPTIONS)}")
         if opts.get("world") is not None:
             self.world = _load_world(opts["world"], self.config.world_params)
+            self._batch.set_world(0, self.world)
             self._top = None
         start, goal = self._start_goal(opts)
-        self._pose = start
-        self._goal = goal
-        self._wheels = np.zeros(2)
-        self._t_ns = 0
+        self._batch.reset_robot(0, start, goal, self.np_random)
         self._path: deque[F64] = deque([start[:2].copy()], maxlen=MAX_PATH_POINTS)
-        self._nav_reset()
-        self._scan, self._valid = self._cast(start)
-        self._distance = float(np.hypot(*(goal - start[:2])))
         self._has_state = True
         self._overlay = None
-        info = self._info(terms=None, collided=False, contact=None, left=False)
+        info = self._batch.info(0, stepped=False)
         if self.render_mode == "human":
             self.render()
         return self._observation(), info
@@ -310,158 +288,25 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
         if not self._has_state:
             raise EnvError("step: call reset() before step()")
         a = _check_action(action)
-        dt = self._period_ns * 1e-9
-        cmd = action_to_wheel_speeds(a, self.config.drive)
-        self._wheels = apply_wheel_limits(cmd, self._wheels, dt, self.config.drive)
-        vl, vr = float(self._wheels[0]), float(self._wheels[1])
-        pose0, t0 = self._pose, self._t_ns
-        self._t_ns = t0 + self._period_ns
-        self._pose = diff_drive_step(pose0, vl, vr, dt, self.config.drive)
-        self._nav_step(pose0, vl, vr, t0)
-        tick = (self._t_ns // self._scan_ns) * self._scan_ns
-        if tick > t0:  # the LIDAR finished a scan during this step: the latest one is observed
-            at = (
-                self._pose
-                if tick == self._t_ns
-                else diff_drive_step(pose0, vl, vr, (tick - t0) * 1e-9, self.config.drive)
-            )
-            self._scan, self._valid = self._cast(at)
-        self._path.append(self._pose[:2].copy())
-        contact = self._contact(self._pose)
-        collided = contact is not None
-        left = not self._in_free_space(self._pose)
-        prev, self._distance = self._distance, float(np.hypot(*(self._goal - self._pose[:2])))
-        reached = self._distance <= self.config.goal_tolerance_m and not collided
-        terms = reward_terms(
-            prev, self._distance, reached=reached, collided=collided, dt_s=dt, action=a
-        )
-        reward = total_reward(terms, self.config.reward)
-        info = self._info(terms=terms, collided=collided, contact=contact, left=left)
+        b = self._batch
+        b.step(a[None, :])
+        self._path.append(b.pose[0, :2].copy())
+        info = b.info(0, stepped=True)
         if self.render_mode == "human":
             self.render()
-        return self._observation(), reward, bool(reached or collided or left), False, info
+        return self._observation(), float(b.reward[0]), bool(b.terminated[0]), False, info
 
     # ------------------------------------------------------------------------ start / goal
     def _start_goal(self, opts: dict[str, Any]) -> tuple[F64, F64]:
         """Start [N, E, yaw] and goal [N, E] from the options, the suite or random draws."""
-        from corobot_env.worlds import placement
-
-        rng, cfg = self.np_random, self.config
-        scenario = opts.get("scenario")
-        if scenario is None and self._suite is not None and opts.get("start") is None:
-            pool = self._suite.split(cfg.split)
-            scenario = pool[int(rng.integers(len(pool)))]
-        start = goal = None
-        try:
-            if scenario is not None:
-                sc = placement.as_scenario(scenario, self._suite, self.world.meta.world_hash)
-                start, goal = np.array(sc.start), np.array(sc.goal)
-            if opts.get("start") is not None:
-                start = _vector(opts["start"], "start", (2, 3))
-                if start.size == 2:
-                    start = np.append(start, rng.uniform(-math.pi, math.pi))
-            if opts.get("goal") is not None:
-                goal = _vector(opts["goal"], "goal", (2,))
-            radius = cfg.drive.footprint_radius_m
-            for what, point in (("start", start), ("goal", goal)):
-                if point is not None:
-                    placement.check_position(self.world, point[:2], radius, what)
-            return placement.complete_start_goal(
-                self.world, rng, start, goal, cfg.inflation_m, cfg.goal_distance_m
-            )
-        except WorldError as exc:
-            raise EnvError(f"reset: {exc}") from exc
-
-    # --------------------------------------------------------------------------- models
-    def _cast(self, pose: F64) -> tuple[F32, F32]:
-        ranges, valid = cast_scan(self.world.truth, pose, self.config.lidar, self.np_random)
-        return ranges.astype(np.float32), valid.astype(np.float32)
-
-    def _nav_reset(self) -> None:
-        """Fresh sensors and EKF; the estimate starts off the truth by a draw of its prior σ."""
-        cfg = self.config
-        rng = self.np_random
-        self._encoders = WheelEncoderSim(cfg.encoders)
-        self._ins, self._gps = InsSim(cfg.ins), GpsSim(cfg.gps)
-        self._ins.reset(rng)
-        self._gps.reset(rng)
-        params = estimator_params_for(cfg.drive, cfg.encoders, cfg.ins, cfg.gps)
-        sigma = np.array([params.initial_sigma_ne_m] * 2 + [params.initial_sigma_yaw_rad])
-        self._ekf = CorobotEkf(params, self._pose + sigma * rng.standard_normal(3), sigma)
-        self._ticks_per_m = (cfg.encoders.ticks_per_m_left, cfg.encoders.ticks_per_m_right)
-
-    def _nav_step(self, pose0: F64, vl: float, vr: float, t0_ns: int) -> None:
-        """Simulate encoders, INS (its rate) and GPS (its rate) over the step; run the EKF.
-
-        The true yaw at an INS sample is the arc's (:func:`diff_drive_step`'s formula, inline:
-        the INS needs no position); the full arc is evaluated only for a GPS fix.
-        """
-        cfg, rng, ekf = self.config, self.np_random, self._ekf
-        dt = (self._t_ns - t0_ns) * 1e-9
-        before = self._encoders.counts.copy()
-        counts = self._encoders.step(vl, vr, dt, rng)
-        wl, wr = ((counts - before) / np.asarray(self._ticks_per_m) / dt).tolist()
-        times = [(t, True) for t in due_times(t0_ns, self._t_ns, cfg.ins.rate_hz).tolist()]
-        if cfg.gps.enabled:
-            gps = due_times(t0_ns, self._t_ns, cfg.gps.rate_hz).tolist()
-            if gps:  # stable sort: at equal times the INS sample goes first, as before
-                times = sorted(times + [(t, False) for t in gps], key=lambda item: item[0])
-        rate = (vl - vr) / cfg.drive.effective_track_m  # yaw rate of the arc, rad/s
-        yaw0 = float(pose0[2])
-        yaw_sigma = cfg.ins.yaw_sigma_rad
-        for t, is_ins in times:
-            ekf.predict_to(t, wl, wr)
-            if is_ins:
-                dpsi = rate * ((t - t0_ns) * 1e-9)
-                yaw = (yaw0 + dpsi + math.pi) % (2.0 * math.pi) - math.pi
-                ekf.update_ins_yaw(self._ins.sample_yaw(t, yaw, rng), yaw_sigma)
-            else:
-                truth = diff_drive_step(pose0, vl, vr, (t - t0_ns) * 1e-9, cfg.drive)
-                fix = self._gps.sample(t, truth[:2], rng)
-                if fix is not None:
-                    ekf.update_gps(fix.ne, fix.sigma_m)
-        if ekf.t_ns != self._t_ns:
-            ekf.predict_to(self._t_ns, wl, wr)
-
-    def _contact(self, pose: F64) -> F64 | None:
-        """Contact point (N, E m) of the chassis with the truth (pymunk, exact), or None."""
-        contact = check_contact(self.world.truth, pose, self.config.drive)
-        return contact.point_ne.copy() if contact.collided else None
-
-    def _in_free_space(self, pose: F64) -> bool:
-        """Whether the robot's centre is in observed free space (scalar fast path)."""
-        g = self.world.truth
-        i = math.floor((pose[0] - g.origin_ne[0]) / g.resolution_m)
-        j = math.floor((pose[1] - g.origin_ne[1]) / g.resolution_m)
-        h, w = g.shape
-        return 0 <= i < h and 0 <= j < w and bool(self.world.free[i, j])
+        return draw_start_goal(self.world, self._suite, self.config, self.np_random, opts)
 
     # ---------------------------------------------------------------------- observation
     def _observation(self) -> dict[str, F32]:
-        return build_observation(self._ekf.x, self._goal, self._scan, self._valid, self._bounds)
-
-    def _info(
-        self, *, terms: dict[str, float] | None, collided: bool, contact: F64 | None, left: bool
-    ) -> dict[str, Any]:
-        reached = self._distance <= self.config.goal_tolerance_m and not collided
-        v, omega = body_twist(self._wheels[0], self._wheels[1], self.config.drive)
-        info = {
-            "pose_true": self._pose.copy(),
-            "velocity_true": np.array([float(v), float(omega)]),
-            "pose_fused": self._ekf.pose,
-            "pose_cov": self._ekf.pose_covariance,
-            "wheel_speeds": self._wheels.copy(),
-            "goal_ne": self._goal.copy(),
-            "distance_to_goal_m": self._distance,
-            "time_s": self._t_ns * 1e-9,
-            "reward_terms": terms if terms is not None else dict.fromkeys(_TERMS, 0.0),
-            "is_success": bool(reached),
-            "collision": bool(collided),
-            "left_map": bool(left),
-        }
-        if contact is not None:  # only on a collision (NaN placeholders would break equality)
-            info["contact_point"] = contact
-        return info
+        b = self._batch
+        nav = b.nav[0]
+        assert nav is not None
+        return build_observation(nav.ekf.x, b.goal[0], b.scan[0], b.valid[0], self._bounds)
 
     # ------------------------------------------------------------------------- rendering
     def set_overlay(self, points: npt.ArrayLike | None) -> None:
@@ -490,16 +335,20 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
 
         if self._top is None:
             self._top = TopView(self.world, self.config.render_view_m, self.config.render_px)
-        origin, hits = scan_hits(self._pose, self._scan, self._valid, self.config.lidar)
+        b = self._batch
+        nav = b.nav[0]
+        assert nav is not None
+        pose = b.pose[0].copy()
+        origin, hits = scan_hits(pose, b.scan[0], b.valid[0], self.config.lidar)
         scene = Scene(
-            pose=self._pose,
+            pose=pose,
             footprint_body=self.config.drive.footprint_corners_body(),
-            goal_ne=self._goal,
+            goal_ne=b.goal[0].copy(),
             goal_radius_m=self.config.goal_tolerance_m,
             path_ne=np.asarray(self._path),
             ray_origin_ne=origin,
             hits_ne=hits,
-            fused_ne=self._ekf.x[:2].copy(),
+            fused_ne=nav.ekf.x[:2].copy(),
             overlay_ne=self._overlay,
         )
         return self._top.frame(scene)
@@ -514,7 +363,39 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
         return {**self.__dict__, "_window": None, "_top": None}
 
 
-_TERMS = ("progress", "goal", "collision", "time", "effort")
+def draw_start_goal(
+    world: World, suite: Any, cfg: EnvConfig, rng: np.random.Generator, opts: dict[str, Any]
+) -> tuple[F64, F64]:
+    """Start [N, E, yaw] and goal [N, E] from reset options, the suite or random draws.
+
+    Every draw comes from ``rng`` (the robot's generator); bad options raise :class:`EnvError`.
+    """
+    from corobot_env.worlds import placement
+
+    scenario = opts.get("scenario")
+    if scenario is None and suite is not None and opts.get("start") is None:
+        pool = suite.split(cfg.split)
+        scenario = pool[int(rng.integers(len(pool)))]
+    start = goal = None
+    try:
+        if scenario is not None:
+            sc = placement.as_scenario(scenario, suite, world.meta.world_hash)
+            start, goal = np.array(sc.start), np.array(sc.goal)
+        if opts.get("start") is not None:
+            start = _vector(opts["start"], "start", (2, 3))
+            if start.size == 2:
+                start = np.append(start, rng.uniform(-math.pi, math.pi))
+        if opts.get("goal") is not None:
+            goal = _vector(opts["goal"], "goal", (2,))
+        radius = cfg.drive.footprint_radius_m
+        for what, point in (("start", start), ("goal", goal)):
+            if point is not None:
+                placement.check_position(world, point[:2], radius, what)
+        return placement.complete_start_goal(
+            world, rng, start, goal, cfg.inflation_m, cfg.goal_distance_m
+        )
+    except WorldError as exc:
+        raise EnvError(f"reset: {exc}") from exc
 
 
 def _check_action(action: npt.ArrayLike) -> F64:

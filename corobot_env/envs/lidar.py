@@ -248,15 +248,12 @@ def _trace(
     if backend in ("boundary", "numba") and not HAVE_NUMBA:
         raise ModelError(f"cast_scan backend={backend!r} needs numba installed (pip install numba)")
     res, t_max = grid.resolution_m, params.range_max_m
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    rel = _origins(poses, c, s, params) - grid.origin_ne
     if backend in ("auto", "boundary") and HAVE_NUMBA:
         from corobot_env.envs.lidar_boundary import trace_poses
 
-        return trace_poses(
-            grid, rel, poses[:, 2], _body_dirs(params), params.angle_min_rad,
-            params.angle_increment_rad, params.mount_yaw_rad, t_max,
-        )  # fmt: skip
+        return trace_poses(grid, poses, params)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    rel = _origins(poses, c, s, params) - grid.origin_ne
     table = grid.cached("lidar_step_table", lambda: step_table(grid))
     if backend == "numpy" or not HAVE_NUMBA:
         origins, dirs = sensor_rays(poses, params)

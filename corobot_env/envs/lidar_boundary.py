@@ -26,12 +26,15 @@ the marching cast does. Frames: grid-relative N-E metres (the grid's origin corn
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from corobot_env.envs.grid import OccupancyGrid2D
+
+if TYPE_CHECKING:
+    from corobot_env.envs.lidar import LidarParams
 
 try:  # numba is optional: without it the marching numpy caster is used (lidar.py)
     from numba import njit
@@ -271,19 +274,25 @@ if HAVE_NUMBA:  # numba resolves the callees by their module-level names
 
 
 def _trace_many(
-    rel: np.ndarray, c: np.ndarray, s: np.ndarray, heading: np.ndarray, body: np.ndarray,
-    angle_min: float, inc: float, res: float, t_max: float, starts: np.ndarray,
-    cells: np.ndarray, tiles_n: int, tiles_e: int, occupied: np.ndarray, out: np.ndarray,
+    poses: np.ndarray, mount_x: float, mount_y: float, mount_yaw: float, origin_n: float,
+    origin_e: float, body: np.ndarray, angle_min: float, inc: float, res: float, t_max: float,
+    starts: np.ndarray, cells: np.ndarray, tiles_n: int, tiles_e: int, occupied: np.ndarray,
+    out: np.ndarray,
 ) -> None:  # fmt: skip
     """:func:`trace_boundary` for P poses (rows of ``out``).
 
-    The parallel build spreads them over the cores (numba ``prange``, numba's thread pool), the
-    serial one runs them in turn.
+    Per pose, scalar arithmetic only (so a pose's ranges never depend on the others in the
+    call). The parallel build spreads the poses over the cores (numba ``prange``, numba's thread
+    pool), the serial one runs them in turn.
     """
-    for k in _prange(rel.shape[0]):
+    for k in _prange(poses.shape[0]):
         dirs = np.empty((body.shape[0], 4))
+        yaw = poses[k, 2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        on = poses[k, 0] + c * mount_x - s * mount_y - origin_n
+        oe = poses[k, 1] + s * mount_x + c * mount_y - origin_e
         trace_boundary(
-            rel[k, 0], rel[k, 1], c[k], s[k], body, heading[k], angle_min, inc, res, t_max,
+            on, oe, c, s, body, yaw + mount_yaw, angle_min, inc, res, t_max,
             starts, cells, tiles_n, tiles_e, occupied, dirs, out[k],
         )  # fmt: skip
 
@@ -299,33 +308,25 @@ PARALLEL_MIN_POSES = 4  # fewer poses than this run on one thread (no thread-poo
 
 
 def trace_poses(
-    grid: OccupancyGrid2D,
-    rel: npt.NDArray[np.float64],
-    yaw: npt.NDArray[np.float64],
-    body: npt.NDArray[np.float64],
-    angle_min: float,
-    inc: float,
-    mount_yaw: float,
-    t_max: float,
+    grid: OccupancyGrid2D, poses: npt.NDArray[np.float64], params: LidarParams
 ) -> npt.NDArray[np.float64]:
-    """Exact first-hit distances (P, B), m (``inf``: none), of P sensor origins at once.
+    """Exact first-hit distances (P, B), m (``inf``: none), for (P, 3) robot poses at once.
 
     Args:
         grid: the truth.
-        rel: (P, 2) sensor origins relative to the grid's corner, m.
-        yaw: (P,) robot yaws, rad (NED, clockwise from North).
-        body: (B, 2) body-frame beam directions (with the mount yaw).
-        angle_min: ROS angle of beam 0, rad.
-        inc: the beam increment, rad.
-        mount_yaw: the sensor's boresight relative to body x, rad.
-        t_max: range limit, m.
+        poses: (P, 3) robot ``[N, E, yaw]`` of the CM (NED m, rad); the sensor sits at the mount
+            offset of ``params``.
+        params: beam geometry, range limit and mount.
     """
+    from corobot_env.envs.lidar import _body_dirs
+
     ix = boundary_index(grid)
-    out = np.empty((rel.shape[0], body.shape[0]))
-    kernel = _trace_many if rel.shape[0] >= PARALLEL_MIN_POSES else _trace_serial
+    out = np.empty((poses.shape[0], params.n_beams))
+    kernel = _trace_many if poses.shape[0] >= PARALLEL_MIN_POSES else _trace_serial
     kernel(
-        np.ascontiguousarray(rel), np.cos(yaw), np.sin(yaw), yaw + mount_yaw, body, angle_min,
-        inc, grid.resolution_m, t_max, ix.starts, ix.cells, ix.tiles_n, ix.tiles_e,
-        ix.occupied, out,
+        np.ascontiguousarray(poses, dtype=np.float64), params.mount_x_m, params.mount_y_m,
+        params.mount_yaw_rad, float(grid.origin_ne[0]), float(grid.origin_ne[1]),
+        _body_dirs(params), params.angle_min_rad, params.angle_increment_rad, grid.resolution_m,
+        params.range_max_m, ix.starts, ix.cells, ix.tiles_n, ix.tiles_e, ix.occupied, out,
     )  # fmt: skip
     return out

@@ -85,23 +85,64 @@ def build_observation(
         bounds: :func:`observation_bounds` of the space.
 
     Returns:
-        float32 arrays; NaN/inf read 0 and every value is clipped into the space.
+        float32 arrays; NaN/inf read 0 and every value is clipped into the space. The batch of
+        one of :func:`build_observations` (the same arithmetic).
     """
-    p = np.asarray(state, dtype=np.float64)
-    g = np.asarray(goal_ne, dtype=np.float64)
-    dn, de = float(g[0] - p[0]), float(g[1] - p[1])
-    two_pi = 2.0 * math.pi
-    bearing = (math.atan2(de, dn) - p[2] + math.pi) % two_pi - math.pi
-    yaw = (p[2] + math.pi) % two_pi - math.pi
-    v = np.array([math.hypot(dn, de), bearing, p[0], p[1], yaw, p[3], p[4]])
-    if not np.isfinite(v).all():  # never hand out NaN/inf, whatever the estimator did
-        v[~np.isfinite(v)] = 0.0
+    batch = build_observations(
+        np.asarray(state, dtype=np.float64)[None, :],
+        np.asarray(goal_ne, dtype=np.float64)[None, :],
+        np.asarray(scan)[None, :],
+        np.asarray(scan_valid)[None, :],
+        bounds,
+    )
+    return {k: v[0] for k, v in batch.items()}
+
+
+def build_observations(
+    states: npt.ArrayLike,
+    goals_ne: npt.ArrayLike,
+    scans: npt.ArrayLike,
+    scan_valid: npt.ArrayLike,
+    bounds: tuple[F64, F64],
+) -> dict[str, F32]:
+    """:func:`build_observation` for N robots: (N, ≥5) states, (N, 2) goals, (N, B) scans.
+
+    Returns (N, …) float32 arrays (new ones; the inputs are not modified). Each robot's row is
+    computed with scalar arithmetic of its own inputs only, so it does not depend on N.
+    """
+    p = np.ascontiguousarray(states, dtype=np.float64)
+    g = np.ascontiguousarray(goals_ne, dtype=np.float64)
     lo, hi = bounds
-    v = np.minimum(np.maximum(v, lo), hi).astype(np.float32)
+    small = np.empty((p.shape[0], 7), dtype=np.float32)
+    _small_kernel(p, g, lo, hi, small)
     return {
-        "goal": v[0:2].copy(),
-        "pose": v[2:5].copy(),
-        "scan": np.array(scan, dtype=np.float32),
+        "goal": small[:, 0:2].copy(),
+        "pose": small[:, 2:5].copy(),
+        "scan": np.array(scans, dtype=np.float32),
         "scan_valid": np.array(scan_valid, dtype=np.float32),
-        "velocity": v[5:7].copy(),
+        "velocity": small[:, 5:7].copy(),
     }
+
+
+def _small_kernel(p: F64, g: F64, lo: F64, hi: F64, out: F32) -> None:
+    """Goal range and bearing, pose, velocity of each robot, cleaned and clipped, into ``out``."""
+    two_pi = 2.0 * math.pi
+    v = np.empty(7)
+    for k in range(p.shape[0]):
+        dn, de = g[k, 0] - p[k, 0], g[k, 1] - p[k, 1]
+        v[0] = math.hypot(dn, de)
+        v[1] = (math.atan2(de, dn) - p[k, 2] + math.pi) % two_pi - math.pi
+        v[2], v[3] = p[k, 0], p[k, 1]
+        v[4] = (p[k, 2] + math.pi) % two_pi - math.pi
+        v[5], v[6] = p[k, 3], p[k, 4]
+        for m in range(7):
+            x = v[m] if math.isfinite(v[m]) else 0.0  # never hand out NaN/inf
+            out[k, m] = min(max(x, lo[m]), hi[m])
+
+
+try:  # numba is optional: the kernel runs as plain Python without it
+    from numba import njit
+
+    _small_kernel = njit(cache=True, error_model="numpy")(_small_kernel)
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    pass
