@@ -7,7 +7,8 @@ cloud), :mod:`corobot_env.terrain` (implicit terrain map), :mod:`corobot_env.wor
 
 Importing the package registers the Gymnasium env ``Corobot-RHC-v0`` (a string entry point, so
 the env module loads only on ``gym.make``; the registered ``TimeLimit`` of
-:data:`MAX_EPISODE_STEPS` steps owns truncation).
+:data:`MAX_EPISODE_STEPS` steps owns truncation) and its native vector env
+(``gym.make_vec(..., vectorization_mode="vector_entry_point")``, :mod:`corobot_env.envs.vector`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ def _register() -> None:
         register(
             id="Corobot-RHC-v0",
             entry_point="corobot_env.envs.corobot_rhc:CorobotRHCEnv",
+            vector_entry_point="corobot_env.envs.vector:make_vector_env",
             max_episode_steps=MAX_EPISODE_STEPS,
         )
 

@@ -1,0 +1,122 @@
+"""The native vector env: N robots in one RobotBatch equal N single envs; errors; rendering."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import corobot_env  # noqa: F401  (registers the env)
+from corobot_env.envs import EnvError
+from corobot_env.envs.vector import CorobotVectorEnv
+
+KW = {"world": "small-test", "goal_distance_m": (0.6, 2.0)}
+STEPS = 40  # short episodes: truncations, goals and collisions within a short rollout
+
+
+def _vec(n: int, **kw: object) -> CorobotVectorEnv:
+    env = gym.make_vec(
+        "Corobot-RHC-v0", num_envs=n, vectorization_mode="vector_entry_point",
+        max_episode_steps=STEPS, **{**KW, **kw},
+    )  # fmt: skip
+    assert isinstance(env, CorobotVectorEnv)
+    return env
+
+
+def _same_info(vec_info: dict, single: dict) -> None:
+    assert sorted(vec_info) == sorted(single)
+    for k, v in single.items():
+        if isinstance(v, dict):
+            assert vec_info[k] == v, k
+        else:
+            np.testing.assert_array_equal(vec_info[k], v, err_msg=k)
+
+
+def test_batch_equals_single_envs_over_a_rollout() -> None:
+    n, seed = 3, 11
+    venv = _vec(n)
+    singles = [gym.make("Corobot-RHC-v0", max_episode_steps=STEPS, **KW) for _ in range(n)]
+    obs, infos = venv.reset(seed=seed)
+    for i, env in enumerate(singles):
+        o, info = env.reset(seed=seed + i)
+        for k in o:
+            np.testing.assert_array_equal(obs[k][i], o[k])
+        _same_info(venv.robot_info(infos, i), info)
+    actions = np.random.default_rng(0).uniform(-1, 1, (150, n, 2)).astype(np.float32)
+    actions[:, :, :] += [0.6, 0.6]  # mostly forward: reaches goals and walls
+    ended = 0
+    for a in np.clip(actions, -1, 1):
+        obs, rew, term, trunc, infos = venv.step(a)
+        for i, env in enumerate(singles):
+            o, r, te, tr, info = env.step(a[i])
+            assert (rew[i], term[i], trunc[i]) == (r, te, tr)
+            if te or tr:
+                ended += 1
+                assert infos["_final_obs"][i]
+                for k in o:
+                    np.testing.assert_array_equal(infos["final_obs"][i][k], o[k])
+                _same_info(venv.robot_info(infos["final_info"], i), info)
+                o, _ = env.reset()
+            for k in o:
+                np.testing.assert_array_equal(obs[k][i], o[k])
+    assert ended >= n  # the rollout crossed episode ends (autoreset tested)
+
+
+def test_same_seeds_give_bit_identical_rollouts() -> None:
+    runs = []
+    for _ in range(2):
+        venv = _vec(4)
+        obs, _ = venv.reset(seed=5)
+        out = [obs["scan"].copy()]
+        rng = np.random.default_rng(1)
+        for _ in range(30):
+            obs, rew, *_ = venv.step(rng.uniform(-1, 1, (4, 2)))
+            out += [obs["scan"].copy(), obs["pose"].copy(), rew.copy()]
+        runs.append(out)
+    for a, b in zip(*runs, strict=True):
+        assert a.tobytes() == b.tobytes()
+
+
+def test_bad_actions_name_the_robot_and_change_nothing() -> None:
+    venv, twin = _vec(4), _vec(4)
+    venv.reset(seed=2)
+    twin.reset(seed=2)
+    with pytest.raises(EnvError, match=r"shape \(4, 2\)"):
+        venv.step(np.zeros((3, 2)))
+    bad = np.zeros((4, 2))
+    bad[2, 1] = np.nan
+    with pytest.raises(EnvError, match="robot 2"):
+        venv.step(bad)
+    bad[2, 1] = np.inf
+    with pytest.raises(EnvError, match="robot 2"):
+        venv.step(bad)
+    good = np.full((4, 2), 0.4)
+    obs_a, rew_a, *_ = venv.step(good)
+    obs_b, rew_b, *_ = twin.step(good)
+    for k in obs_a:
+        np.testing.assert_array_equal(obs_a[k], obs_b[k])
+    np.testing.assert_array_equal(rew_a, rew_b)
+
+
+def test_spaces_seeding_and_render() -> None:
+    venv = _vec(4, render_mode="rgb_array", render_px=64)
+    single = gym.make("Corobot-RHC-v0", world="small-test")
+    assert venv.single_observation_space == single.observation_space
+    assert venv.single_action_space == single.action_space
+    assert venv.observation_space["scan"].shape == (4, 1081)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    obs, _ = venv.reset(seed=[7, 8, 9, 10])
+    obs2, _ = _vec(4).reset(seed=7)
+    np.testing.assert_array_equal(obs["scan"], obs2["scan"])
+    assert venv.observation_space.contains(obs)
+    assert venv.render().shape == (64, 64, 3)
+    venv.render_robot = None
+    assert venv.render().shape == (128, 128, 3)
+
+
+def test_one_world_per_robot() -> None:
+    venv = _vec(2, worlds=["small-test", "small-test"])
+    obs, _ = venv.reset(seed=0)
+    assert obs["scan"].shape == (2, 1081)
+    with pytest.raises(EnvError, match="worlds"):
+        _vec(3, worlds=["small-test"])
