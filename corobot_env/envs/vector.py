@@ -164,9 +164,9 @@ class CorobotVectorEnv(VectorEnv):
                 raise EnvError(f"reset: {len(seeds)} seeds for {n} robots")
         if opts.get("world") is not None:
             world = _load_world(opts["world"], self.config.world_params)
-            for i in np.flatnonzero(mask):
-                self.worlds[i] = world
-                self._batch.set_world(int(i), world)
+            for j in np.flatnonzero(mask).tolist():
+                self.worlds[j] = world
+                self._batch.set_world(j, world)
             self._tops.clear()
         for i in np.flatnonzero(mask).tolist():
             if seeds[i] is not None or self._rngs[i] is None:
