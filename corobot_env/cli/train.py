@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument("--config", type=Path, default=None, help="TOML or JSON train config")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs (default 2)")
-    parser.add_argument("--vec-env", choices=("subproc", "dummy"), default=None)
+    parser.add_argument("--vec-env", choices=("subproc", "dummy", "batched"), default=None)
     parser.add_argument(
         "--resume",
         type=Path,

@@ -134,7 +134,9 @@ class CorobotVectorEnv(VectorEnv):
         self._steps = np.zeros(n, dtype=np.int64)
         self._has_state = False
         self._tops: dict[int, Any] = {}
-        self.options_fn: OptionsFn | None = None  # per-robot reset options at autoreset
+        # Per-robot reset options (candidates tried in turn) for resets without options and for
+        # autoresets; None: random draws.
+        self.options_fn: OptionsFn | None = None
 
     # ----------------------------------------------------------------------------- reset
     def reset(
@@ -171,7 +173,8 @@ class CorobotVectorEnv(VectorEnv):
         for i in np.flatnonzero(mask).tolist():
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            self._reset_robot(i, [opts])
+            use_fn = not opts and self.options_fn is not None
+            self._reset_robot(i, self.options_fn(i) if use_fn else [opts])  # type: ignore[misc]
         self._has_state = True
         return self._observations(), self._infos(stepped=False)
 

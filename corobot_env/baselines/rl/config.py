@@ -32,7 +32,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 ALGOS = ("ppo", "sac")
-VEC_ENVS = ("subproc", "dummy")
+VEC_ENVS = ("subproc", "dummy", "batched")
 CURRICULUM_KEYS = ("shortest_m", "difficulty")
 LR_SCHEDULES = ("constant", "linear")
 

@@ -26,17 +26,78 @@ from corobot_env.envs.rewards import RewardWeights
 ENV_ID = "Corobot-RHC-v0"
 
 
-class ScenarioSampler(gym.Wrapper):
-    """Draw every episode's start/goal from ``scenarios`` (suite entries).
+class ScenarioDraw:
+    """Each episode's reset options from ``scenarios`` (suite entries), with augmentation.
 
     Args:
-        env: a ``Corobot-RHC-v0`` env on the scenarios' world.
         scenarios: the pool, ranked easiest first when a curriculum is used.
-        mode: ``"random"`` (draw with the wrapper's own seeded generator) or ``"cycle"`` (in
+        mode: ``"random"`` (draw with this object's own seeded generator) or ``"cycle"`` (in
             order, for evaluation).
         reverse_prob: chance to swap start and goal (start yaw then uniform), 0–1.
         yaw_jitter_rad: start yaw perturbation, uniform ±this, rad.
         level: initial curriculum level, the share of the pool drawn from (0, 1].
+    """
+
+    def __init__(
+        self,
+        scenarios: Sequence[Any],
+        *,
+        mode: str = "random",
+        reverse_prob: float = 0.0,
+        yaw_jitter_rad: float = 0.0,
+        level: float = 1.0,
+    ) -> None:
+        if not scenarios:
+            raise RLError("ScenarioSampler: empty scenario pool")
+        if mode not in ("random", "cycle"):
+            raise RLError(f"ScenarioSampler: mode {mode!r} is not 'random' or 'cycle'")
+        self.scenarios = tuple(scenarios)
+        self.mode, self.reverse_prob, self.yaw_jitter_rad = mode, reverse_prob, yaw_jitter_rad
+        self.level = 1.0
+        self.set_curriculum_level(level)
+        self.rng = np.random.default_rng()
+        self._next = 0
+
+    def set_curriculum_level(self, level: float) -> int:
+        """Draw from the first ``ceil(level · pool)`` scenarios; returns that count."""
+        self.level = min(1.0, max(1e-9, float(level)))
+        return self.pool_size
+
+    @property
+    def pool_size(self) -> int:
+        """How many scenarios the current level draws from."""
+        return max(1, math.ceil(self.level * len(self.scenarios) - 1e-9))
+
+    def options(self) -> list[dict[str, Any]]:
+        """The next episode's reset options, then a fallback if the env rejects them.
+
+        An augmented start (reversed pair, jittered yaw) may be too close to a wall: then the
+        plain scenario is the fallback.
+        """
+        if self.mode == "cycle":
+            sc = self.scenarios[self._next % len(self.scenarios)]
+            self._next += 1
+            return [{"scenario": sc}]
+        sc = self.scenarios[int(self.rng.integers(self.pool_size))]
+        start, goal = np.asarray(sc.start, float), np.asarray(sc.goal, float)
+        if self.rng.random() < self.reverse_prob:
+            start = np.array([goal[0], goal[1], self.rng.uniform(-math.pi, math.pi)])
+            goal = np.asarray(sc.start, float)[:2]
+        elif self.yaw_jitter_rad > 0:
+            start[2] += self.rng.uniform(-self.yaw_jitter_rad, self.yaw_jitter_rad)
+        return [{"start": start, "goal": goal}, {"scenario": sc}]
+
+
+class ScenarioSampler(gym.Wrapper):
+    """Draw every episode's start/goal with a :class:`ScenarioDraw` (same arguments).
+
+    Args:
+        env: a ``Corobot-RHC-v0`` env on the scenarios' world.
+        scenarios: the pool (see :class:`ScenarioDraw`).
+        mode: ``"random"`` or ``"cycle"``.
+        reverse_prob: chance to swap start and goal, 0–1.
+        yaw_jitter_rad: start yaw perturbation, rad.
+        level: initial curriculum level (0, 1].
     """
 
     def __init__(
@@ -50,50 +111,40 @@ class ScenarioSampler(gym.Wrapper):
         level: float = 1.0,
     ) -> None:
         super().__init__(env)
-        if not scenarios:
-            raise RLError("ScenarioSampler: empty scenario pool")
-        if mode not in ("random", "cycle"):
-            raise RLError(f"ScenarioSampler: mode {mode!r} is not 'random' or 'cycle'")
-        self.scenarios = tuple(scenarios)
-        self.mode, self.reverse_prob, self.yaw_jitter_rad = mode, reverse_prob, yaw_jitter_rad
-        self.level = 1.0
-        self.set_curriculum_level(level)
-        self._rng = np.random.default_rng()
-        self._next = 0
+        self.draw = ScenarioDraw(
+            scenarios, mode=mode, reverse_prob=reverse_prob, yaw_jitter_rad=yaw_jitter_rad,
+            level=level,
+        )  # fmt: skip
 
     def set_curriculum_level(self, level: float) -> int:
         """Draw from the first ``ceil(level · pool)`` scenarios; returns that count."""
-        self.level = min(1.0, max(1e-9, float(level)))
-        return self.pool_size
+        return self.draw.set_curriculum_level(level)
+
+    @property
+    def level(self) -> float:
+        """The current curriculum level."""
+        return self.draw.level
 
     @property
     def pool_size(self) -> int:
         """How many scenarios the current level draws from."""
-        return max(1, math.ceil(self.level * len(self.scenarios) - 1e-9))
+        return self.draw.pool_size
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Reset on the next drawn scenario (explicit ``options`` pass through unchanged)."""
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
+            self.draw.rng = np.random.default_rng(seed)
         if options:
             return self.env.reset(seed=seed, options=options)
-        if self.mode == "cycle":
-            sc = self.scenarios[self._next % len(self.scenarios)]
-            self._next += 1
-            return self.env.reset(seed=seed, options={"scenario": sc})
-        sc = self.scenarios[int(self._rng.integers(self.pool_size))]
-        start, goal = np.asarray(sc.start, float), np.asarray(sc.goal, float)
-        if self._rng.random() < self.reverse_prob:
-            start = np.array([goal[0], goal[1], self._rng.uniform(-math.pi, math.pi)])
-            goal = np.asarray(sc.start, float)[:2]
-        elif self.yaw_jitter_rad > 0:
-            start[2] += self._rng.uniform(-self.yaw_jitter_rad, self.yaw_jitter_rad)
-        try:
-            return self.env.reset(seed=seed, options={"start": start, "goal": goal})
-        except ValueError:  # EnvError: an augmented start too close to a wall; use the pair
-            return self.env.reset(seed=seed, options={"scenario": sc})
+        *first, last = self.draw.options()
+        for opts in first:
+            try:
+                return self.env.reset(seed=seed, options=opts)
+            except ValueError:  # EnvError: an augmented start too close to a wall
+                pass
+        return self.env.reset(seed=seed, options=last)
 
 
 def load_suite(name: str) -> Any:
@@ -183,9 +234,15 @@ def make_vec_env(
     monitor_dir: Path | None = None,
     training: bool = True,
 ) -> Any:
-    """``n_envs`` sampled envs in a Subproc/DummyVecEnv under a ``VecNormalize``."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    """``n_envs`` sampled envs in a Subproc/Dummy/batched VecEnv under a ``VecNormalize``.
 
+    ``vec_env="batched"``: all robots in one native batch (:mod:`.batched`), no processes.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if vec_env == "batched":
+        venv: Any = _batched(config, suite_ref, scenarios, n_envs, mode, monitor_dir)
+        return _normalize(venv, config, training)
     fns = [
         make_env_fn(
             config,
@@ -197,6 +254,38 @@ def make_vec_env(
         for k in range(n_envs)
     ]
     venv = SubprocVecEnv(fns) if vec_env == "subproc" and n_envs > 1 else DummyVecEnv(fns)
+    return _normalize(venv, config, training)
+
+
+def _batched(
+    config: TrainConfig, suite_ref: str, scenarios: Sequence[Any], n_envs: int, mode: str,
+    monitor_dir: Path | None,
+) -> Any:  # fmt: skip
+    """The batched SB3 VecEnv: one ``CorobotVectorEnv``, one :class:`ScenarioDraw` per robot."""
+    import corobot_env  # noqa: F401  (registers the env)
+    from corobot_env.baselines.rl.batched import BatchedVecEnv
+
+    augment = mode == "random"
+    vec = gym.make_vec(
+        ENV_ID, num_envs=n_envs, vectorization_mode="vector_entry_point",
+        **env_kwargs(config, suite_ref),
+    )  # fmt: skip
+    draws = [
+        ScenarioDraw(
+            scenarios,
+            mode=mode,
+            level=config.curriculum.level(0.0),
+            reverse_prob=config.reverse_prob if augment else 0.0,
+            yaw_jitter_rad=math.radians(config.yaw_jitter_deg) if augment else 0.0,
+        )
+        for _ in range(n_envs)
+    ]
+    return BatchedVecEnv(vec, draws, monitor_dir)
+
+
+def _normalize(venv: Any, config: TrainConfig, training: bool) -> Any:
+    from stable_baselines3.common.vec_env import VecNormalize
+
     return VecNormalize(
         venv,
         training=training,
