@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.envs import EnvError
 from corobot_env.envs.contacts import check_contact
+from corobot_env.envs.errors import EnvError
 from corobot_env.envs.kinematics import DiffDriveParams, diff_drive_step
 from corobot_env.envs.lidar import _body_dirs, _finish, _origins, _trace
 from corobot_env.envs.lidar_boundary import HAVE_NUMBA

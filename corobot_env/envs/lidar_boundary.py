@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from corobot_env.envs.grid import OccupancyGrid2D
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 if TYPE_CHECKING:
     from corobot_env.envs.lidar import LidarParams

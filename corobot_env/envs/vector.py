@@ -41,7 +41,6 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from corobot_env import MAX_EPISODE_STEPS
-from corobot_env.envs import EnvError
 from corobot_env.envs.batch import RobotBatch, check_actions
 from corobot_env.envs.corobot_rhc import (
     RESET_OPTIONS,
@@ -51,6 +50,7 @@ from corobot_env.envs.corobot_rhc import (
     _load_world,
     draw_start_goal,
 )
+from corobot_env.envs.errors import EnvError
 from corobot_env.envs.lidar import beam_angles
 from corobot_env.envs.observation import build_observations, observation_bounds, observation_space
 from corobot_env.envs.rewards import TERMS

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from corobot_env.envs.grid import OccupancyGrid2D
 from corobot_env.envs.lidar import HAVE_NUMBA, LidarParams, cast_scan
 from corobot_env.envs.lidar_boundary import boundary_index
+from corobot_env.worlds.grid import OccupancyGrid2D
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
 RES = 0.05
