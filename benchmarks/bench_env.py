@@ -31,6 +31,9 @@ import math
 import os
 import platform
 import pstats
+import shutil
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -204,14 +207,15 @@ def profile_single(world: str, steps: int) -> None:
 def breakdown(world: str, steps: int) -> dict[str, float]:
     """CPU µs per step of the whole env, then with parts stubbed out one after another.
 
-    First the LIDAR cast, then the sensors + EKF, then the contacts are replaced by no-ops
-    (bench-only monkeypatching), so the differences are what each part costs.
+    First the LIDAR cast, then the sensors + EKF, then the contacts of the env's
+    :class:`~corobot_env.envs.batch.RobotBatch` are replaced by no-ops (bench-only
+    monkeypatching), so the differences are what each part costs.
     """
-    import corobot_env.envs.corobot_rhc as rhc
+    import corobot_env.envs.batch as batch_mod
 
     env = gym.make("Corobot-RHC-v0", world=world)
     env.reset(seed=0)
-    base = env.unwrapped
+    batch = env.unwrapped._batch  # type: ignore[attr-defined]
     actions = np.random.default_rng(4).uniform(-1, 1, (steps, 2)).astype(np.float32)
     _run_single(env, actions[:200])
 
@@ -219,17 +223,145 @@ def breakdown(world: str, steps: int) -> dict[str, float]:
         return 1e6 / _run_single(env, actions)[2]
 
     out = {"full": cpu_us()}
-    scan = (base._scan, base._valid)
-    base._cast = lambda pose: scan  # type: ignore[method-assign]
+    batch._scan_all = lambda t0: None
+    batch._set_scan = lambda i, exact: None
     out["without lidar"] = cpu_us()
-    base._nav_step = lambda *a: None  # type: ignore[method-assign]
-    out["without lidar, sensors+EKF"] = cpu_us()
-    real = rhc.check_contact
-    rhc.check_contact = lambda *a: type("C", (), {"collided": False})()  # type: ignore[assignment]
+    real = batch_mod.nav_step
+    batch_mod.nav_step = lambda *a: None  # type: ignore[assignment]
     try:
+        out["without lidar, sensors+EKF"] = cpu_us()
+        batch._contacts = lambda: None
         out["without lidar, sensors+EKF, contacts"] = cpu_us()
     finally:
-        rhc.check_contact = real
+        batch_mod.nav_step = real
+    return out
+
+
+def _child_batched(n: int, world: str, env_steps: int) -> dict[str, Any]:
+    """In a fresh process: env-steps/s, CPU s per env-step and peak RSS of an n-robot batch."""
+    import resource
+
+    venv = gym.make_vec(
+        "Corobot-RHC-v0", num_envs=n, vectorization_mode="vector_entry_point", world=world
+    )
+    venv.reset(seed=0)
+    rng = np.random.default_rng(5)
+    for _ in range(3):  # compile / warm the caches
+        venv.step(rng.uniform(-1, 1, (n, 2)))
+    actions = rng.uniform(-1, 1, (max(3, env_steps // n), n, 2))
+    t0, c0 = time.perf_counter(), time.process_time()
+    for a in actions:
+        venv.step(a)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    done = actions.shape[0] * n
+    status = Path("/proc/self/status").read_text()
+    rss = next(int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS"))
+    return {
+        "n": n,
+        "world": world,
+        "env_steps": done,
+        "env_steps_per_s": done / wall,
+        "cpu_s_per_env_step": cpu / done,
+        "rss_mb": rss / 1024,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+
+
+def bench_batched(world: str, sizes: list[int], env_steps: int) -> list[dict[str, Any]]:
+    """The native vector env at each batch size, each in its own process (clean memory).
+
+    Memory beyond the world: resident memory after stepping minus that of a batch of 1 (same
+    world, same tables, same code), i.e. what the extra robots cost.
+    """
+    rows = []
+    for n in sorted(set([1, *sizes])):
+        cmd = [sys.executable, __file__, "--child-batched", str(n), world, str(env_steps)]
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if res.returncode != 0:
+            print(f"batched ×{n}: failed: {res.stderr.strip().splitlines()[-1:]}")
+            continue
+        rows.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    one = next((r for r in rows if r["n"] == 1), None)
+    for r in rows:
+        if one is not None:
+            r["rss_beyond_world_mb"] = r["rss_mb"] - one["rss_mb"]
+    return [r for r in rows if r["n"] in sizes]
+
+
+PEERS = {"ir-sim": "ir-sim==2.12.*", "irsim-x": "irsim-x"}
+
+
+def _peer_python(name: str, spec: str, root: Path) -> tuple[Path | None, str]:
+    """A venv with ``spec`` installed from PyPI under ``root`` (kept for the next run)."""
+    env_dir = root / name
+    py = env_dir / "bin" / "python"
+    if not py.exists():
+        made = subprocess.run(
+            [sys.executable, "-m", "venv", str(env_dir)], capture_output=True, text=True
+        )
+        if made.returncode != 0:
+            return None, f"venv failed: {made.stderr.strip()[-200:]}"
+        pip = subprocess.run(
+            [str(py), "-m", "pip", "install", "-q", spec],
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+        if pip.returncode != 0:
+            shutil.rmtree(env_dir, ignore_errors=True)
+            return None, f"pip install {spec} failed: {pip.stderr.strip()[-300:]}"
+    check = subprocess.run(
+        [str(py), "-c", "import irsim; print(getattr(irsim, '__version__', '?'))"],
+        capture_output=True,
+        text=True,
+    )
+    if check.returncode != 0:
+        return None, f"import irsim failed: {check.stderr.strip()[-200:]}"
+    return py, check.stdout.strip()
+
+
+def bench_peers(seconds: float, root: Path) -> dict[str, Any]:
+    """Each peer from its own venv: ``irsim/irsim_rate.py`` on ``irsim/irsim-world.yaml``.
+
+    The world: 40 random obstacles in 60 × 60 m, one diff-drive robot with a 1081-beam, 270°,
+    30 m lidar, 0.1 s steps (the same world for both peers). CPU time is the child's.
+    """
+    import resource
+
+    out: dict[str, Any] = {}
+    for name, spec in PEERS.items():
+        py, version = _peer_python(name, spec, root)
+        if py is None:
+            print(f"peer {name}: skipped ({version})")
+            out[name] = {"skipped": version}
+            continue
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        res = subprocess.run(
+            [str(py), str(IRSIM_DIR / "irsim_rate.py"), str(IRSIM_DIR / "irsim-world.yaml"),
+             str(seconds)],
+            capture_output=True, text=True, cwd=IRSIM_DIR, check=False,
+        )  # fmt: skip
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if res.returncode != 0:
+            print(f"peer {name}: skipped (run failed: {res.stderr.strip()[-200:]})")
+            out[name] = {"skipped": "run failed"}
+            continue
+        rate = float(res.stdout.strip().splitlines()[-1])
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+        steps = rate * seconds
+        out[name] = {
+            "version": version,
+            "steps_per_s": rate,
+            "cpu_s_per_step": cpu / steps if steps else math.nan,
+            "process_wall_s": wall,
+        }
+        print(
+            f"peer {name:8s} {version:10s} {rate:8.1f} steps/s "
+            f"({1e3 * out[name]['cpu_s_per_step']:.2f} CPU-ms per step incl. start-up; "
+            "irsim-world.yaml)"
+        )
     return out
 
 
@@ -268,8 +400,21 @@ def main() -> None:
     p.add_argument("--profile", action="store_true", help="cProfile of the first world")
     p.add_argument("--breakdown", action="store_true", help="CPU µs per step by part")
     p.add_argument("--write-irsim-map", action="store_true")
+    p.add_argument("--batched", nargs="*", type=int, default=[8, 64, 256], help="batch sizes")
+    p.add_argument("--batched-steps", type=int, default=6000, help="env steps per batch size")
+    p.add_argument("--peers", action="store_true", help="ir-sim and irsim-x, own venvs")
+    p.add_argument("--peer-seconds", type=float, default=20.0)
+    p.add_argument(
+        "--peer-dir", type=Path, default=Path(os.environ.get("COROBOT_CACHE_DIR", "/tmp"))
+        / "bench-peers",
+    )  # fmt: skip
+    p.add_argument("--child-batched", nargs=3, help=argparse.SUPPRESS)
     p.add_argument("--json", type=Path)
     args = p.parse_args()
+    if args.child_batched:
+        n, world, steps = args.child_batched
+        print(json.dumps(_child_batched(int(n), world, int(steps))))
+        return
     if args.write_irsim_map:
         write_irsim_map()
     out: dict[str, Any] = {
@@ -301,6 +446,7 @@ def main() -> None:
         for v in out["vector"]:
             rate = v["env_steps_per_s"]
             print(f"vector ×2    {v['world']:16s} {rate:8.0f} env-steps/s ({v['mode']})")
+    batched_and_peers(out, args)
     irsim_section(out, args)
     out["load_avg_after"] = os.getloadavg()
     print(f"load average after {out['load_avg_after']}")
@@ -313,6 +459,29 @@ def main() -> None:
         profile_single(args.worlds[0], args.steps)
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
+
+
+def batched_and_peers(out: dict[str, Any], args: argparse.Namespace) -> None:
+    """The batch sizes of ``--batched`` and, with ``--peers``, ir-sim and irsim-x."""
+    if args.batched:
+        out["batched"] = bench_batched(args.worlds[-1], args.batched, args.batched_steps)
+        for r in out["batched"]:
+            mem = r.get("rss_beyond_world_mb", math.nan)
+            print(
+                f"batched ×{r['n']:<4d} {r['world']:16s} {r['env_steps_per_s']:8.0f} env-steps/s, "
+                f"{1e6 * r['cpu_s_per_env_step']:.0f} CPU-µs per env-step, RSS "
+                f"{r['rss_mb']:.0f} MB ({mem:.0f} MB beyond a batch of 1)"
+            )
+    if args.peers:
+        out["peers"] = bench_peers(args.peer_seconds, args.peer_dir)
+        rates = [v["steps_per_s"] for v in out["peers"].values() if "steps_per_s" in v]
+        campus = out["single"][-1]
+        if rates:
+            ratio = out["ratio_vs_faster_peer"] = campus["steps_per_s"] / max(rates)
+            print(
+                f"single env {campus['world']} / faster peer = {ratio:.1f}× "
+                "(wall steps/s; the peers' world is far simpler than the campus map)"
+            )
 
 
 if __name__ == "__main__":
