@@ -56,6 +56,7 @@ class BoundaryIndex(NamedTuple):
         starts: (n_tiles + 1,) int64: the cells of tile ``k = ti·tiles_e + tj`` are
             ``cells[starts[k]:starts[k + 1]]``.
         cells: (K, 2) int32 ``[i, j]`` grid indices of boundary cells, grouped by tile.
+        centres: (2, K) float64 N and E of their centres relative to the grid's corner, m.
         tiles_n: tile rows (North).
         tiles_e: tile columns (East).
         occupied: the grid's (H, W) occupancy (for the sensor-inside-an-obstacle case).
@@ -63,6 +64,7 @@ class BoundaryIndex(NamedTuple):
 
     starts: npt.NDArray[np.int64]
     cells: npt.NDArray[np.int32]
+    centres: npt.NDArray[np.float64]
     tiles_n: int
     tiles_e: int
     occupied: npt.NDArray[np.bool_]
@@ -70,10 +72,12 @@ class BoundaryIndex(NamedTuple):
 
 def boundary_index(grid: OccupancyGrid2D) -> BoundaryIndex:
     """The grid's :class:`BoundaryIndex`, built once per grid object and cached on it."""
-    return grid.cached("lidar_boundary_index", lambda: _build_index(grid.occupied))
+    return grid.cached(
+        "lidar_boundary_index", lambda: _build_index(grid.occupied, grid.resolution_m)
+    )
 
 
-def _build_index(occ: npt.NDArray[np.bool_]) -> BoundaryIndex:
+def _build_index(occ: npt.NDArray[np.bool_], res: float) -> BoundaryIndex:
     pad = np.pad(occ, 1, constant_values=False)
     inner = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
     ii, jj = np.nonzero(occ & ~inner)
@@ -84,9 +88,10 @@ def _build_index(occ: npt.NDArray[np.bool_]) -> BoundaryIndex:
     counts = np.bincount(tile, minlength=tiles_n * tiles_e)
     starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     cells = np.column_stack([ii[order], jj[order]]).astype(np.int32)
-    for arr in (starts, cells):
+    centres = np.ascontiguousarray((cells.T.astype(np.float64) + 0.5) * res)
+    for arr in (starts, cells, centres):
         arr.setflags(write=False)
-    return BoundaryIndex(starts, cells, int(tiles_n), int(tiles_e), occ)
+    return BoundaryIndex(starts, cells, centres, int(tiles_n), int(tiles_e), occ)
 
 
 def _atan2(y: float, x: float) -> float:
@@ -138,7 +143,7 @@ def _span(
 def trace_boundary(
     on: float, oe: float, c: float, s: float, body: np.ndarray, heading: float,
     angle_min: float, inc: float, res: float, t_max: float,
-    starts: np.ndarray, cells: np.ndarray, tiles_n: int, tiles_e: int,
+    starts: np.ndarray, cells: np.ndarray, centres: np.ndarray, tiles_n: int, tiles_e: int,
     occupied: np.ndarray, dirs: np.ndarray, out: np.ndarray,
 ) -> None:  # fmt: skip
     """First-hit distance (m, ``inf`` for none) of every beam of one pose into ``out``.
@@ -148,8 +153,8 @@ def trace_boundary(
     ``heading`` the robot yaw + mount yaw, rad (beam b's NED angle is
     ``heading − angle_min − b·inc``, with ``angle_min`` and ``inc`` the ROS angle of beam 0 and
     the increment, rad); ``res`` and ``t_max`` the cell edge and the range limit, m;
-    ``starts, cells, tiles_n, tiles_e, occupied`` the :class:`BoundaryIndex`; ``dirs`` a (B, 4)
-    scratch (dN, dE, 1/dN, 1/dE per beam); ``out`` the (B,) result.
+    ``starts, cells, centres, tiles_n, tiles_e, occupied`` the :class:`BoundaryIndex`; ``dirs``
+    a (B, 4) scratch (dN, dE, 1/dN, 1/dE per beam); ``out`` the (B,) result.
     """
     n_beams = body.shape[0]
     h, w = occupied.shape
@@ -171,6 +176,7 @@ def trace_boundary(
     t_half = tile_m * math.sqrt(0.5)
     c_half = res * math.sqrt(0.5)
     ti0, tj0 = math.floor(on / tile_m), math.floor(oe / tile_m)
+    polar = np.empty((3, TILE_CELLS * TILE_CELLS))  # per tile: the cells' _polar values
     rings = math.ceil(t_max / tile_m) + 1
     for k in range(rings + 1):
         for ti in range(ti0 - k, ti0 + k + 1):
@@ -182,14 +188,15 @@ def trace_boundary(
             while tj <= tj0 + k:
                 if 0 <= tj < tiles_e:
                     _tile(on, oe, ti, tj, tiles_e, tile_m, t_half, c_half, base, inc, full,
-                          res, t_max, starts, cells, dirs, out)  # fmt: skip
+                          res, t_max, starts, cells, centres, dirs, polar, out)  # fmt: skip
                 tj += step if step > 0 else 1
 
 
 def _tile(
     on: float, oe: float, ti: int, tj: int, tiles_e: int, tile_m: float, t_half: float,
     c_half: float, base: float, inc: float, full: float, res: float, t_max: float,
-    starts: np.ndarray, cells: np.ndarray, dirs: np.ndarray, out: np.ndarray,
+    starts: np.ndarray, cells: np.ndarray, centres: np.ndarray, dirs: np.ndarray,
+    polar: np.ndarray, out: np.ndarray,
 ) -> None:  # fmt: skip
     """Project the boundary squares of tile (ti, tj) onto the beams (see the module docstring)."""
     k = ti * tiles_e + tj
@@ -209,27 +216,89 @@ def _tile(
             _atan2(ce, cn), _half_angle(t_half, math.sqrt(cn * cn + ce * ce)), base, inc,
             n_beams, full,
         )  # fmt: skip
-        hidden = True
-        for b in range(a0, a1):
-            if out[b] > near:
-                hidden = False
-                break
-        if hidden:
-            for b in range(b0, b1):
-                if out[b] > near:
-                    hidden = False
-                    break
-        if hidden:
+        if _hidden(out, a0, a1, near) and _hidden(out, b0, b1, near):
             return
+    m = last - first
+    _polar(
+        centres[0, first:last], centres[1, first:last], on, oe, c_half, base, inc, full,
+        polar[0, :m], polar[1, :m], polar[2, :m],
+    )  # fmt: skip
     for q in range(first, last):
-        i, j = cells[q, 0], cells[q, 1]
-        cn, ce = (i + 0.5) * res - on, (j + 0.5) * res - oe
-        d = math.sqrt(cn * cn + ce * ce)
-        if d - c_half >= t_max:
+        c, w, near_cell = polar[0, q - first], polar[1, q - first], polar[2, q - first]
+        if near_cell >= t_max:
             continue
-        a0, a1, b0, b1 = _span(_atan2(ce, cn), _half_angle(c_half, d), base, inc, n_beams, full)
-        _slabs(i, j, on, oe, res, d - c_half, t_max, a0, a1, dirs, out)
-        _slabs(i, j, on, oe, res, d - c_half, t_max, b0, b1, dirs, out)
+        i, j = cells[q, 0], cells[q, 1]
+        a0, a1 = max(math.floor(c - w), 0), min(math.floor(c + w) + 1, n_beams)
+        _slabs(i, j, on, oe, res, near_cell, t_max, a0, a1, dirs, out)
+        if c + w >= full:  # the part past 2π wraps to the first beams
+            _slabs(
+                i,
+                j,
+                on,
+                oe,
+                res,
+                near_cell,
+                t_max,
+                0,
+                min(math.floor(c + w - full) + 1, n_beams),
+                dirs,
+                out,
+            )
+        elif c - w < 0.0:  # the part below 0 wraps to the last beams
+            _slabs(
+                i,
+                j,
+                on,
+                oe,
+                res,
+                near_cell,
+                t_max,
+                max(math.floor(c - w + full), 0),
+                n_beams,
+                dirs,
+                out,
+            )
+
+
+def _hidden(out: np.ndarray, b0: int, b1: int, near: float) -> bool:
+    """Whether beams b0..b1−1 all hit nearer than ``near`` already."""
+    for b in range(b0, b1):  # noqa: SIM110 - a generator would not compile in numba
+        if out[b] > near:
+            return False
+    return True
+
+
+def _polar(
+    cn_all: np.ndarray, ce_all: np.ndarray, on: float, oe: float, c_half: float, base: float,
+    inc: float, full: float, pc: np.ndarray, pw: np.ndarray, pnear: np.ndarray,
+) -> None:  # fmt: skip
+    """Candidate beams of cells[first:last]: centre index, half-width (beams), nearest distance.
+
+    Branch-free and compiled with fast-math so the loop vectorises. The values only choose
+    candidate beams and skip occluded ones, with margins for the approximations (the polynomial
+    atan2's 1e-5 rad, fast-math rounding), never a range. A cell whose circumscribed circle holds
+    the sensor gets a half-width of the whole fan.
+    """
+    inv_inc, inv_full = 1.0 / inc, 1.0 / full
+    for q in range(cn_all.shape[0]):
+        cn = cn_all[q] - on
+        ce = ce_all[q] - oe
+        ax, ay = abs(cn), abs(ce)
+        big, small = max(ax, ay), min(ax, ay)
+        a = small / (big + 1e-300)
+        t = a * a
+        r = (((-0.0117212 * t + 0.05265332) * t - 0.11643287) * t + 0.19354346) * t - 0.33262347
+        r = (r * t + 0.99997726) * a
+        r = 0.5 * math.pi - r if ay > ax else r
+        r = math.pi - r if cn < 0.0 else r
+        theta = -r if ce < 0.0 else r
+        d = math.sqrt(cn * cn + ce * ce)
+        x = c_half / (d + 1e-300)  # asin(x) ≤ x + 0.2·x³ for x ≤ 0.5
+        half = x + 0.2 * x * x * x if d > 2.0 * c_half else 2.0 * math.pi
+        c = (base - theta) * inv_inc
+        pc[q] = c - full * math.floor(c * inv_full)
+        pw[q] = (half + _ATAN_MARGIN_RAD) * inv_inc
+        pnear[q] = d - c_half - 1e-6 * (1.0 + d)
 
 
 def _slabs(
@@ -269,6 +338,8 @@ if HAVE_NUMBA:  # numba resolves the callees by their module-level names
     _half_angle = _inline(_half_angle)
     _span = _inline(_span)
     _slabs = _inline(_slabs)
+    _hidden = _inline(_hidden)
+    _polar = njit(cache=True, error_model="numpy", fastmath=True)(_polar)
     _tile = _inline(_tile)
     trace_boundary = njit(cache=True, error_model="numpy")(trace_boundary)
 
@@ -276,8 +347,8 @@ if HAVE_NUMBA:  # numba resolves the callees by their module-level names
 def _trace_many(
     poses: np.ndarray, mount_x: float, mount_y: float, mount_yaw: float, origin_n: float,
     origin_e: float, body: np.ndarray, angle_min: float, inc: float, res: float, t_max: float,
-    starts: np.ndarray, cells: np.ndarray, tiles_n: int, tiles_e: int, occupied: np.ndarray,
-    out: np.ndarray,
+    starts: np.ndarray, cells: np.ndarray, centres: np.ndarray, tiles_n: int, tiles_e: int,
+    occupied: np.ndarray, out: np.ndarray,
 ) -> None:  # fmt: skip
     """:func:`trace_boundary` for P poses (rows of ``out``).
 
@@ -293,7 +364,7 @@ def _trace_many(
         oe = poses[k, 1] + s * mount_x + c * mount_y - origin_e
         trace_boundary(
             on, oe, c, s, body, yaw + mount_yaw, angle_min, inc, res, t_max,
-            starts, cells, tiles_n, tiles_e, occupied, dirs, out[k],
+            starts, cells, centres, tiles_n, tiles_e, occupied, dirs, out[k],
         )  # fmt: skip
 
 
@@ -327,6 +398,7 @@ def trace_poses(
         np.ascontiguousarray(poses, dtype=np.float64), params.mount_x_m, params.mount_y_m,
         params.mount_yaw_rad, float(grid.origin_ne[0]), float(grid.origin_ne[1]),
         _body_dirs(params), params.angle_min_rad, params.angle_increment_rad, grid.resolution_m,
-        params.range_max_m, ix.starts, ix.cells, ix.tiles_n, ix.tiles_e, ix.occupied, out,
+        params.range_max_m, ix.starts, ix.cells, ix.centres, ix.tiles_n, ix.tiles_e,
+        ix.occupied, out,
     )  # fmt: skip
     return out
