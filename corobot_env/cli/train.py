@@ -29,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, default=None, help="TOML or JSON train config")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs (default 2)")
     parser.add_argument(
-        "--vec-env", choices=("subproc", "dummy"), default=None,
-        help="envs in worker processes (subproc) or in this one (dummy); default: config's",
+        "--vec-env", choices=("subproc", "dummy", "batched"), default=None,
+        help="envs in worker processes (subproc), in this one (dummy), or one batched "
+        "simulator for all (batched); default: config's",
     )  # fmt: skip
     parser.add_argument(
         "--resume",
