@@ -73,12 +73,11 @@ def make_policy(spec: str, env: Any) -> tuple[Any, str, dict[str, Any]]:
         raise RLError(f"--policy {spec!r}: a checkpoint path needs ppo: or sac:")
     if name in RL_ALGOS and (path is not None or name == "ppo"):
         from corobot_env.baselines.rl.checkpoints import shipped_policy_path
-        from corobot_env.baselines.rl.loader import load_policy
+        from corobot_env.baselines.rl.sb3_policy import load_policy
 
         target = Path(path) if path is not None else shipped_policy_path(name)
         policy = load_policy(target, name, env=env)
         ck = policy.checkpoint
-        assert ck is not None  # load_policy always records it
         info = {
             "checkpoint": str(ck.model_path),
             "algo": ck.algo,

@@ -8,8 +8,8 @@ SB3 glue only: no algorithm is re-implemented here.
   goal as range/sin/cos, velocity), so a model reads the env's raw observation.
 - :mod:`.envs`: scenario sampling from a suite's train split, curriculum, ``VecNormalize``.
 - :mod:`.train`: ``train(config, out, resume=None)``.
-- :mod:`.checkpoints`: save/load (zip + VecNormalize statistics + JSON sidecar);
-  :mod:`.loader`: ``load_policy`` (a checkpoint as an ``SB3Policy``).
+- :mod:`.checkpoints`: save/load (zip + statistics + JSON sidecar).
+- :mod:`.sb3_policy`: ``SB3Policy`` and ``load_policy``.
 - :mod:`.layout`: the observation-layout fingerprint checked before a model is used.
 - :mod:`.curve`: the training-curve PNG.
 
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from corobot_env.baselines.rl.checkpoints import read_checkpoint, shipped_policy_path
     from corobot_env.baselines.rl.config import TrainConfig
     from corobot_env.baselines.rl.features import CorobotFeatures
-    from corobot_env.baselines.rl.loader import load_policy
+    from corobot_env.baselines.rl.sb3_policy import load_policy
     from corobot_env.baselines.rl.train import TrainResult, train
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)

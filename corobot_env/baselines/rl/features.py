@@ -79,7 +79,7 @@ class CorobotFeatures(BaseFeaturesExtractor):
 
 
 def policy_kwargs(config: TrainConfig) -> dict[str, Any]:
-    """``policy_kwargs`` of the SB3 model: this encoder and the MLP sizes of ``config``."""
+    """``policy_kwargs`` of the SB3 model: the encoder and the MLP sizes."""
     p = config.algo_params
     return {
         "features_extractor_class": CorobotFeatures,

@@ -64,7 +64,7 @@ def _layout(venv: Any, config: TrainConfig) -> dict[str, Any]:
 
 
 def _new_model(config: TrainConfig, venv: Any, tb: str | None) -> Any:
-    from corobot_env.baselines.rl import features  # torch: imported when a model is made
+    from corobot_env.baselines.rl.features import policy_kwargs  # imports torch
 
     cls = algo_class(config.algo)
     return cls(
@@ -74,7 +74,7 @@ def _new_model(config: TrainConfig, venv: Any, tb: str | None) -> Any:
         tensorboard_log=tb,
         verbose=0,
         device="cpu",
-        policy_kwargs=features.policy_kwargs(config),
+        policy_kwargs=policy_kwargs(config),
         **config.algo_params.sb3_kwargs(),
     )
 

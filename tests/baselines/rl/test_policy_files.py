@@ -15,8 +15,8 @@ import pytest
 
 from corobot_env.baselines.rl.checkpoints import shipped_policy_path, stem_of
 from corobot_env.baselines.rl.errors import RLError
-from corobot_env.baselines.rl.loader import load_policy
 from corobot_env.baselines.rl.obs_stats import load_stats, save_stats
+from corobot_env.baselines.rl.sb3_policy import load_policy
 from corobot_env.cli import main
 
 
