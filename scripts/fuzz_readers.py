@@ -40,8 +40,8 @@ def main() -> int:
             cwd=ROOT, env=env, capture_output=True, text=True,
         )  # fmt: skip
         wall = time.perf_counter() - t0
-        m = re.search(r"(\d+) passing examples", proc.stdout)
-        cases = m.group(1) if m else "?"
+        found = re.findall(r"(\d+) passing", proc.stdout)  # one per Hypothesis phase
+        cases = str(sum(int(n) for n in found)) if found else "?"
         outcome = "passed" if proc.returncode == 0 else "FAILED"
         failed += proc.returncode != 0
         print(f"{reader:7s} {cases:>6s} cases  {wall:7.1f} s  {outcome}", flush=True)
