@@ -2,9 +2,12 @@
 
 Sub-actions::
 
+    corobot worlds list                             # the shipped worlds, one row each
     corobot worlds build freiburg-campus            # build (or fetch) and summarise a world
     corobot worlds crop freiburg-campus --box -12 18 -12 18 --out OUT.npz   # small-test
-    corobot worlds suites --world freiburg-campus --seed 0 --out corobot_env/worlds/suites/
+    corobot worlds suites --world csail --out DIR --easy 16 --hard 8  # DIR/csail-easy.json …
+    corobot worlds suites --world freiburg-campus --out corobot_env/worlds/suites/ \
+        --only campus-easy campus-hard thesis        # the campus's own suites
     corobot worlds check campus-easy                # validate a suite against its world
 """
 
@@ -19,6 +22,7 @@ from pathlib import Path
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot worlds``."""
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    sub.add_parser("list", help="the shipped worlds: name, source, size, scans, cells, setting")
     b = sub.add_parser("build", help="build (or load from the cache) a world and summarise it")
     b.add_argument("world", help="shipped world name, or a CLOUD.npz, saved world or log path")
     b.add_argument("--resolution", type=float, default=None, help="truth cell size, m")
@@ -30,12 +34,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="the box to keep, local NED m")  # fmt: skip
     c.add_argument("--origin-margin", type=float, default=10.0, help="m around the box")
     c.add_argument("--out", type=Path, required=True, help="CLOUD.npz to write")
-    s = sub.add_parser("suites", help="generate the campus-easy, campus-hard and thesis suites")
-    s.add_argument("--world", default="freiburg-campus", help="world the suites are proved on")
+    s = sub.add_parser(
+        "suites",
+        help="generate NAME-easy.json and NAME-hard.json of a world (or, with --only, the "
+        "campus's campus-easy, campus-hard and thesis)",
+    )
+    s.add_argument("--world", default="freiburg-campus", help="shipped world name or path")
     s.add_argument("--seed", type=int, default=0, help="seed of the scenario draws (default 0)")
-    s.add_argument("--out", type=Path, default=Path("."),
-                   help="folder for the suite JSON files (default: working directory)")  # fmt: skip
-    s.add_argument("--only", nargs="*", help="generate only these suites")
+    s.add_argument(
+        "--out",
+        type=Path,
+        default=Path("."),
+        help="folder for the suite JSON files (default: working directory)",
+    )
+    s.add_argument("--easy", type=int, default=16, metavar="N", help="easy scenarios (16)")
+    s.add_argument("--hard", type=int, default=8, metavar="N", help="hard scenarios (8)")
+    s.add_argument(
+        "--only", nargs="*", help="the campus's own suites: campus-easy, campus-hard, thesis"
+    )
+    s.add_argument(
+        "--corpus", action="store_true", help="also (re)write corpus-easy/-hard.json in --out"
+    )
     k = sub.add_parser("check", help="validate a suite and re-prove its scenarios")
     k.add_argument("suite", help="shipped suite name or path")
 
@@ -43,8 +62,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the chosen action; returns the exit status."""
     return int(
-        {"build": _build, "crop": _crop, "suites": _suites, "check": _check}[args.action](args)
+        {"list": _list, "build": _build, "crop": _crop, "suites": _suites, "check": _check}[
+            args.action
+        ](args)
     )
+
+
+def _list(args: argparse.Namespace) -> int:
+    """One row per corpus world (built on first use, then read from the cache)."""
+    from corobot_env.data import PLACES, SHIPPED_LOGS
+    from corobot_env.worlds.load import CORPUS_WORLDS, load_world
+
+    head = (
+        f"{'name':<18} {'source':<36} {'size (m)':>11} {'scans':>6} {'occupied':>9}  setting  place"
+    )
+    print(head)
+    for name in CORPUS_WORLDS:
+        world = load_world(name)
+        (n0, n1), (e0, e1) = world.truth.extent_ne
+        size = f"{n1 - n0:.0f} × {e1 - e0:.0f}"
+        source = SHIPPED_LOGS[name][0].split("/")[-1]
+        place, setting = PLACES[name]
+        occ = int(world.truth.occupied.sum())
+        print(
+            f"{name:<18} {source:<36} {size:>11} {world.meta.n_scans:>6} {occ:>9,}  "
+            f"{setting:<7}  {place}"
+        )
+    return 0
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -63,6 +107,8 @@ def _build(args: argparse.Namespace) -> int:
     print(f"extent     N {lo[0]:.1f}..{hi[0]:.1f} m, E {lo[1]:.1f}..{hi[1]:.1f} m")
     print(f"occupied   {int(world.truth.occupied.sum())} cells; free {int(world.free.sum())} cells")
     print(f"source     {m.n_points} returns of {m.n_scans} scans; origin {m.origin_lla}")
+    for line in m.readings.get("lines", ()):
+        print(f"readings   {line}")
     print(f"time       {elapsed:.2f} s (build or cache load)")
     if args.save:
         world.save(args.save)
@@ -98,12 +144,29 @@ def _crop(args: argparse.Namespace) -> int:
 
 
 def _suites(args: argparse.Namespace) -> int:
-    from corobot_env.worlds.generate import generate_suites
+    if args.only is not None:
+        from corobot_env.worlds.generate import generate_suites
 
-    for path, suite in generate_suites(args.world, args.seed, args.out, only=args.only):
-        n_train = len(suite.split("train"))
-        n_test = len(suite.split("test"))
-        print(f"wrote {path}: {n_train} train + {n_test} test scenarios")
+        for path, suite in generate_suites(args.world, args.seed, args.out, only=args.only):
+            n_train = len(suite.split("train"))
+            n_test = len(suite.split("test"))
+            print(f"wrote {path}: {n_train} train + {n_test} test scenarios")
+        return 0
+    from corobot_env.worlds.world_suites import world_suites, write_corpus_suites
+
+    for written, found in world_suites(
+        args.world, args.out, n_easy=args.easy, n_hard=args.hard, seed=args.seed
+    ):
+        got = len(found.scenarios)
+        if written is None:
+            print(f"found no {found.kind} scenario in {found.draws} draws: none written")
+            continue
+        n_test = sum(s.split == "test" for s in found.scenarios)
+        fewer = f" (only {got} of the {found.asked} asked)" if got < found.asked else ""
+        print(f"wrote {written}: {got - n_test} train + {n_test} test scenarios{fewer}")
+    if args.corpus:
+        for path in write_corpus_suites(args.out):
+            print(f"wrote {path}")
     return 0
 
 

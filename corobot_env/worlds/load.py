@@ -26,6 +26,7 @@ from corobot_env.worlds import cache, truth
 from corobot_env.worlds.errors import WorldError
 from corobot_env.worlds.grid import OccupancyGrid2D
 from corobot_env.worlds.sources import (
+    CORPUS_WORLDS,
     SHIPPED_WORLDS,
     SMALL_TEST_BOX,
     WorldParams,
@@ -41,6 +42,7 @@ from corobot_env.worlds.world import World, WorldMeta, distance_field, squared_c
 
 #: What this module defines, and the names of :mod:`.sources` it re-exports (older imports).
 __all__ = [
+    "CORPUS_WORLDS",
     "SHIPPED_WORLDS",
     "SMALL_TEST_BOX",
     "WorldParams",
@@ -54,6 +56,7 @@ __all__ = [
 #: Worlds already loaded in this process, by cache entry (envs of one process share them; the
 #: arrays are read-only).
 _LOADED: weakref.WeakValueDictionary[str, World] = weakref.WeakValueDictionary()
+#: Largest truth grid built, cells (about 16 bytes each across the truth's arrays: 1.9 GiB).
 
 
 def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
@@ -142,7 +145,10 @@ def build_world(
         keep &= (pts[:, 0] >= n0) & (pts[:, 0] <= n1) & (pts[:, 1] >= e0) & (pts[:, 1] <= e1)
     obstacle = keep & truth.obstacle_mask(cloud.points, origins, p.band_m)
     if not obstacle.any():
-        raise WorldError(f"world {name}: no return inside the height band {p.band_m} m and crop")
+        why = "; ".join(cloud.readings.get("lines", ())) or f"{cloud.n_points} returns in all"
+        raise WorldError(
+            f"world {name}: no return inside the height band {p.band_m} m and crop ({why})"
+        )
     ne = cloud.points[:, :2]
     if p.crop_ne is None:
         lo = np.minimum(ne[obstacle].min(axis=0), origins[keep, :2].min(axis=0)) - p.margin_m
@@ -176,6 +182,7 @@ def build_world(
         n_scans=int(used.size),
         sensor_range_m=sensor_range_m,
         carve_range_m=None if math.isinf(carve) else carve,
+        readings=json.loads(json.dumps(cloud.readings)),
     )
     return World(grid, squared_cells(occupied | ~free), cloud.scan_origin[used, :2].copy(), meta)
 
