@@ -200,9 +200,9 @@ def world_suites(
 def is_corpus(name_or_path: str | os.PathLike[str]) -> bool:
     """True when the suite file is a corpus suite (a list of member suites)."""
     try:
-        data = json.loads(suite_path(name_or_path).read_text())
-    except (OSError, json.JSONDecodeError, WorldError):
-        return False
+        data = json.loads(suite_path(name_or_path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, WorldError):
+        return False  # load_suite then says what is wrong with the file
     return isinstance(data, dict) and CORPUS_KEY in data
 
 
