@@ -124,7 +124,10 @@ def run(args: argparse.Namespace) -> int:
     plan = [(s, _episodes(s, args.split, args.episodes, args.seed0)) for s in suites]
     total = sum(len(e) for _, e in plan)
     env_kw = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    w0 = time.perf_counter()
     env = make_corobot_env(suites[0].world, **env_kw)
+    world_s = time.perf_counter() - w0
+    print(f"  world {suites[0].world} (build or cache load) {world_s:.1f} s", flush=True)
     policy, name, loaded = make_policy(args.policy, env)
     print(f"corobot eval: {name} on {suite_name} ({args.split}), {total} episodes", flush=True)
     t0 = time.perf_counter()
