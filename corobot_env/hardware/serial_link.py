@@ -80,7 +80,11 @@ class SerialLink:
         clock: Clock | None = None,
         opener: Callable[..., Any] | None = None,
     ) -> None:
-        self.url = check_device_url(url, f"{name}: device URL")
+        if opener is None:  # pyserial's serial_for_url: only the URLs the drivers need
+            url = check_device_url(url, f"{name}: device URL")
+        elif not url:
+            raise HardwareError(f"{name}: empty device URL")
+        self.url = url
         self.baudrate = baudrate
         self.timeout_s = timeout_s
         self.name = name
