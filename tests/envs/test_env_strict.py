@@ -11,7 +11,7 @@ import pytest
 
 import corobot_env  # noqa: F401  (registers the ids)
 from corobot_env.envs import EnvError
-from corobot_env.envs.corobot_rhc import check_action, check_reset_options
+from corobot_env.envs.validate import check_action, check_reset_options
 
 
 @pytest.fixture(scope="module")
