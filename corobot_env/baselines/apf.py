@@ -169,5 +169,6 @@ class ApfPolicy(ObstacleFieldPolicy):
         omega = float(np.clip(prm.k_heading * err, -veh.max_yaw_rate_rps, veh.max_yaw_rate_rps))
         if abs(err) > math.radians(prm.rotate_deg):
             return 0.0, omega
-        v = veh.max_speed_mps * max(math.cos(err), 0.0) * min(1.0, max(rho, 0.0) / prm.slow_m)
+        v_top = self.context.cruise_mps(veh.max_speed_mps)
+        v = v_top * max(math.cos(err), 0.0) * min(1.0, max(rho, 0.0) / prm.slow_m)
         return v, omega

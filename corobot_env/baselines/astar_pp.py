@@ -284,7 +284,7 @@ class AStarPPPolicy(ObstacleFieldPolicy):
 
     @property
     def _hard_m(self) -> float:
-        return self.context.footprint_radius_m + self.params.safety_margin_m
+        return self.context.footprint_radius_m + self.context.margin_m(self.params.safety_margin_m)
 
     def _plan(self, pose: FloatArray, goal: FloatArray) -> None:
         t0 = time.perf_counter()
@@ -321,7 +321,7 @@ class AStarPPPolicy(ObstacleFieldPolicy):
         p, veh = self.params, self.vehicle
         ahead = self.path[self._index : self._index + 200]
         self._index += int(np.argmin(np.hypot(*(ahead - pose[:2]).T)))
-        v_top = min(p.v_desired_mps, veh.max_speed_mps)
+        v_top = min(self.context.cruise_mps(p.v_desired_mps), veh.max_speed_mps)
         look = float(np.clip(v_top * p.lookahead_time_s, p.lookahead_min_m, p.lookahead_max_m))
         rest = self.path[self._index :]
         dist = np.hypot(*(rest - pose[:2]).T)

@@ -131,7 +131,7 @@ class DWAPolicy(ObstacleFieldPolicy):
         w0 /= veh.effective_track_m
         reach = veh.max_wheel_accel_mps2 * self.context.control_period_s * p.window_periods
         v_lo = max(p.v_min_mps, v0 - reach)
-        v_hi = max(v_lo, min(veh.max_speed_mps, v0 + reach))
+        v_hi = max(v_lo, min(self.context.cruise_mps(veh.max_speed_mps), v0 + reach))
         w_reach = 2.0 * reach / veh.effective_track_m
         w_lim = veh.max_yaw_rate_rps
         w_lo, w_hi = max(-w_lim, w0 - w_reach), min(w_lim, w0 + w_reach)
@@ -149,7 +149,10 @@ class DWAPolicy(ObstacleFieldPolicy):
     def _choose(self, pose: FloatArray, goal: FloatArray, wheels_now: FloatArray) -> FloatArray:
         cand = self.window(wheels_now)
         traj = self.rollouts(pose, cand)
-        r, margin = self.context.footprint_radius_m, self.params.safety_margin_m
+        r, margin = (
+            self.context.footprint_radius_m,
+            self.context.margin_m(self.params.safety_margin_m),
+        )
         # clearance beyond margin + cap changes neither admissibility nor cost: cap the queries
         upper = r + margin + self.params.clearance_cap_m
         c_min = self.obstacles.distance(traj[..., :2], upper).min(axis=1) - r

@@ -51,10 +51,12 @@ def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[
 def vehicle_params(context: PolicyContext) -> DiffDriveParams:
     """The env's :class:`DiffDriveParams` with the context's speed, track and turn limits."""
     base = DiffDriveParams()
+    accel = getattr(context, "max_wheel_accel_mps2", None)
     return DiffDriveParams(
         track_m=context.track_m,
         max_wheel_speed_mps=context.v_max_mps,
         max_yaw_rate_rps=context.omega_max_rps,
+        max_wheel_accel_mps2=base.max_wheel_accel_mps2 if accel is None else accel,
         width_m=max(base.width_m, context.track_m),
     )
 

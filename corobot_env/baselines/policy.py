@@ -76,6 +76,11 @@ class PolicyContext:
             relative to body x (rad, clockwise), as the env's ``LidarParams``.
         z_ned_m: Down coordinate of the planning plane (the CM height in the map), m.
         position_sigma_m: 1-σ horizontal uncertainty of the fused position, m.
+        robot: the robot profile's name (``corobot_env.envs.robots``).
+        safety_margin_m: the profile's clearance d_s beyond the footprint disc, m (None: each
+            policy's own default).
+        cruise_speed_mps: the profile's cruise speed, m/s (None: each policy's own default).
+        max_wheel_accel_mps2: wheel acceleration limit, m/s² (None: the Corobot's).
     """
 
     beam_angles_rad: npt.NDArray[np.float64] = field(default_factory=default_beam_angles)
@@ -92,6 +97,10 @@ class PolicyContext:
     lidar_mount: tuple[float, float, float] = field(default_factory=_default_mount)
     z_ned_m: float = 0.0
     position_sigma_m: float = 0.0
+    robot: str = "corobot"
+    safety_margin_m: float | None = None
+    cruise_speed_mps: float | None = None
+    max_wheel_accel_mps2: float | None = None
 
     def __post_init__(self) -> None:
         beams = np.array(self.beam_angles_rad, dtype=np.float64).reshape(-1)
@@ -113,6 +122,7 @@ class PolicyContext:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise BaselineError(f"PolicyContext.{name}={value} must be finite and ≥ 0")
+        self._check_profile()
         mount = tuple(float(x) for x in np.asarray(self.lidar_mount, dtype=np.float64).ravel())
         if len(mount) != 3 or not all(math.isfinite(m) for m in mount):
             raise BaselineError(f"PolicyContext.lidar_mount={self.lidar_mount}: finite (x, y, yaw)")
@@ -121,6 +131,21 @@ class PolicyContext:
             raise BaselineError(f"PolicyContext.map_access={self.map_access!r}: 'prior'|'online'")
         if self.map_access == "prior" and self.prior_map is None:
             raise BaselineError("PolicyContext.map_access='prior' needs a prior_map")
+
+    def _check_profile(self) -> None:
+        for name in ("safety_margin_m", "cruise_speed_mps", "max_wheel_accel_mps2"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= 0.0):
+                raise BaselineError(f"PolicyContext.{name}={value} must be None or finite ≥ 0")
+
+    def margin_m(self, default_m: float) -> float:
+        """Clearance beyond the footprint disc, m: the profile's, else ``default_m``."""
+        return default_m if self.safety_margin_m is None else self.safety_margin_m
+
+    def cruise_mps(self, default_mps: float) -> float:
+        """Cruise speed, m/s: the profile's, else ``default_mps``; never above v_max."""
+        v = default_mps if self.cruise_speed_mps is None else self.cruise_speed_mps
+        return min(v, self.v_max_mps)
 
     def replace(self, **changes: Any) -> PolicyContext:
         """A copy with some fields changed (``dataclasses.replace``)."""

@@ -154,7 +154,11 @@ class RHCPolicy:
 
     def _start_episode(self, ctx: PolicyContext) -> None:
         self.context = ctx
-        params = dataclasses.replace(self._base_params, footprint_radius_m=ctx.footprint_radius_m)
+        params = dataclasses.replace(
+            self._base_params,
+            footprint_radius_m=ctx.footprint_radius_m,
+            safety_margin_m=ctx.margin_m(self._base_params.safety_margin_m),
+        )
         if self.settings.unknown_blocked and self._map_knows_free_space(ctx):
             params = dataclasses.replace(params, unknown_is_free=False)
         if self.planner.params != params:
@@ -163,7 +167,7 @@ class RHCPolicy:
         pi = dataclasses.replace(
             self._base_pi,
             v_max_mps=ctx.v_max_mps,
-            v_cruise_mps=min(self._base_pi.v_cruise_mps, ctx.v_max_mps),
+            v_cruise_mps=ctx.cruise_mps(self._base_pi.v_cruise_mps),
             track_m=ctx.track_m,
             omega_max_rps=ctx.omega_max_rps,
             period_s=ctx.control_period_s,

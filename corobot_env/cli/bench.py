@@ -48,6 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="unsafe_time_frac threshold, m (default 0.2)")  # fmt: skip
     parser.add_argument("--max-steps", type=int, default=None, help="env time limit, steps")
     parser.add_argument(
+        "--robot", default=None,
+        help="robot profile: corobot, jackal (default: the suite's, else corobot)",
+    )  # fmt: skip
+    parser.add_argument(
         "--policy-arg", action="append", default=[], metavar="POLICY:KEY=VALUE",
         help="override one parameter, e.g. dwa:w_heading=0.8 (repeatable)",
     )  # fmt: skip
@@ -177,7 +181,12 @@ def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, A
             f"unknown policy {unknown[0]!r}; known policies: {', '.join(POLICIES)}"
         )
     kwargs = policy_kwargs(policies, args.policy_arg)
-    env_kwargs = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    env_kwargs: dict[str, Any] = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    if args.robot:
+        from corobot_env.envs.robots import robot_profile
+
+        robot_profile(args.robot)  # an unknown name fails here, naming the known ones
+        env_kwargs["robot"] = args.robot
     safety = SAFETY_DISTANCE_M if args.safety_distance is None else args.safety_distance
     ids = args.scenarios.split(",") if args.scenarios else None
     split = None if args.split == "all" else args.split
@@ -223,8 +232,13 @@ def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list
 
         plots.plot_metrics(results, out / "metrics.png")
         scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in results)]
-        grid = truth.result() if truth is not None else bench.world_truth(tasks[0])
-        plots.plot_trajectories(results, grid, scenarios, out)
+        if any(sc.world for sc in scenarios):  # scenarios on their own worlds (BARN)
+            first = {t.scenario_id: t for t in tasks}
+            for sc in scenarios:
+                plots.plot_trajectories(results, bench.world_truth(first[sc.id]), [sc], out)
+        else:
+            grid = truth.result() if truth is not None else bench.world_truth(tasks[0])
+            plots.plot_trajectories(results, grid, scenarios, out)
     return summary
 
 
@@ -253,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
         "policies": {p: policy_parameters(p, kwargs.get(p, {})) for p in policies},
         "seeds": [args.seed0 + k for k in range(args.seeds)], "executor": args.executor,
         "split": args.split, "safety_distance_m": safety,
+        "env_kwargs": dict(tasks[0].env_kwargs) if tasks else {},
         "wall_s": round(time.perf_counter() - t0, 1), "versions": _versions(),
         "load_average": {"start": load0, "end": _load()},
     }  # fmt: skip

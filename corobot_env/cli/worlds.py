@@ -6,6 +6,7 @@ Sub-actions::
     corobot worlds crop freiburg-campus --box -12 18 -12 18 --out OUT.npz   # small-test
     corobot worlds suites --world freiburg-campus --seed 0 --out corobot_env/worlds/suites/
     corobot worlds check campus-easy                # validate a suite against its world
+    corobot worlds suites --barn DIR --out barn-mine.json   # a suite over BARN world files
 """
 
 from __future__ import annotations
@@ -34,6 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", type=Path, default=Path("corobot_env/worlds/suites"))
     s.add_argument("--only", nargs="*", help="generate only these suites")
+    s.add_argument(
+        "--barn", metavar="DIR", default=None,
+        help="instead: a suite over the BARN world files in DIR (world_N.world[.gz] with "
+        "path_N.npy beside, in path_files/ or ../path_files/); 'shipped' = the package's",
+    )  # fmt: skip
+    s.add_argument("--name", default=None, help="suite name for --barn (default: from DIR)")
     k = sub.add_parser("check", help="validate a suite and re-prove its scenarios")
     k.add_argument("suite", help="shipped suite name or path")
 
@@ -96,12 +103,37 @@ def _crop(args: argparse.Namespace) -> int:
 
 
 def _suites(args: argparse.Namespace) -> int:
+    if args.barn is not None:
+        return _barn_suite(args)
     from corobot_env.worlds.generate import generate_suites
 
     for path, suite in generate_suites(args.world, args.seed, args.out, only=args.only):
         n_train = len(suite.split("train"))
         n_test = len(suite.split("test"))
         print(f"wrote {path}: {n_train} train + {n_test} test scenarios")
+    return 0
+
+
+def _barn_suite(args: argparse.Namespace) -> int:
+    """``--barn DIR``: one scenario per BARN world file, under the challenge's rules."""
+    from corobot_env.worlds import barn
+    from corobot_env.worlds.scenarios import parse_suite
+
+    t0 = time.perf_counter()
+    if args.barn == "shipped":
+        name = args.name or "barn"
+        sources = [barn.shipped_source(n) for n in barn.shipped_barn_names()]
+    else:
+        name = args.name or f"barn-{Path(args.barn).resolve().name}"
+        sources = barn.folder_sources(args.barn)
+    data = barn.make_suite(sources, name)
+    out = Path(args.out)
+    path = out if out.suffix == ".json" else out / f"{name}.json"
+    suite = parse_suite(data, name=path.stem, where=str(path))
+    suite.save(path)
+    n_train, n_test = len(suite.split("train")), len(suite.split("test"))
+    took = time.perf_counter() - t0
+    print(f"wrote {path}: {n_train} train + {n_test} test scenarios ({took:.1f} s)")
     return 0
 
 

@@ -58,7 +58,9 @@ class EnvConfig:
     """Everything ``gym.make("Corobot-RHC-v0", **kwargs)`` accepts (unknown keys raise).
 
     Attributes:
-        world: shipped world name or a path (CLOUD.npz, saved world, log).
+        robot: the robot profile (:mod:`corobot_env.envs.robots`: ``"corobot"``, ``"jackal"``);
+            it supplies the defaults of ``drive``, ``lidar``, ``gps`` and ``safety_margin_m``.
+        world: shipped world name or a path (CLOUD.npz, saved world, log, BARN .world).
         world_params: :class:`~corobot_env.worlds.load.WorldParams` fields for building it.
         suite: a scenario suite (shipped name or path); resets then draw its scenarios.
         split: which split of ``suite`` resets draw from (``"train"`` or ``"test"``).
@@ -73,6 +75,7 @@ class EnvConfig:
         render_px: side of the rendered frame, pixels.
     """
 
+    robot: str = "corobot"
     world: str = "freiburg-campus"
     world_params: dict[str, Any] = field(default_factory=dict)
     suite: str | None = None
@@ -119,7 +122,7 @@ class EnvConfig:
         unknown = sorted(set(kwargs) - names)
         if unknown:
             raise EnvError(f"Corobot-RHC-v0: unknown arguments {unknown}; known: {sorted(names)}")
-        fixed = dict(kwargs)
+        fixed = {**_profile_defaults(kwargs), **kwargs}
         for key, kind in NESTED.items():
             value = fixed.get(key)
             if isinstance(value, dict):
@@ -515,6 +518,22 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
 
 
 _TERMS = ("progress", "goal", "collision", "time", "effort")
+
+
+def _profile_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The robot profile's models for the arguments not given (an unknown robot raises)."""
+    from corobot_env.envs.robots import robot_profile
+
+    robot = kwargs.get("robot", "corobot")
+    profile = robot_profile(robot)
+    if robot == "corobot":
+        return {}
+    return {
+        "drive": profile.drive,
+        "lidar": profile.lidar,
+        "gps": GpsParams(enabled=profile.gps_enabled),
+        "safety_margin_m": profile.safety_margin_m,
+    }
 
 
 def _check_action(action: npt.ArrayLike) -> F64:

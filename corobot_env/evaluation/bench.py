@@ -116,7 +116,7 @@ def make_tasks(
     if not scenarios:
         raise EvaluationError(f"suite {suite.name!r} has no scenarios in split {split!r}")
     kwargs = policy_kwargs or {}
-    env_kw = tuple(sorted((env_kwargs or {}).items()))
+    env_kw = tuple(sorted({**suite_env_kwargs(suite), **(env_kwargs or {})}.items()))
     out = []
     for p in policies:
         pk = tuple(sorted(kwargs.get(p, {}).items()))
@@ -124,6 +124,11 @@ def make_tasks(
             for seed in seed_list:
                 out.append(EpisodeTask(suite, s.id, p, seed, pk, env_factory, env_kw, safety))
     return out
+
+
+def suite_env_kwargs(suite: Any) -> dict[str, Any]:
+    """The env settings a suite's rules fix (``Suite.env_kwargs``; empty for other suites)."""
+    return dict(getattr(suite, "env_kwargs", {}) or {})
 
 
 def run_bench(
@@ -140,6 +145,14 @@ def run_bench(
 
 
 def world_truth(task: EpisodeTask) -> Any:
-    """The truth grid of a task's world (for plots), from an env built in this process."""
+    """The truth grid of a task's world (for plots), from an env built in this process.
+
+    A scenario on its own world (a BARN suite's) gets that world's truth.
+    """
+    own = getattr(task.suite.scenario(task.scenario_id), "world", "")
+    if own:
+        from corobot_env.worlds import load_world
+
+        return load_world(own).truth
     env = _env_for(task)
     return env.unwrapped.world.truth

@@ -139,6 +139,7 @@ def policy_context(env: Any, scenario: Any, map_access: str) -> PolicyContext:
         "control_period_s": float(period),
         "map_access": map_access,
     }
+    kwargs.update(_profile_context(base))
     beams = _attr(base, "beam_angles_rad", None)
     beams = _attr(base, "beam_angles", None) if beams is None else beams
     if beams is not None:
@@ -148,6 +149,26 @@ def policy_context(env: Any, scenario: Any, map_access: str) -> PolicyContext:
     if map_access == "prior":
         kwargs["prior_map"] = base.world.prior()
     return PolicyContext(**kwargs)
+
+
+def _profile_context(base: Any) -> dict[str, Any]:
+    """Context fields from the env's robot profile and LIDAR (empty for an env without them)."""
+    out: dict[str, Any] = {}
+    lidar = _attr(base, "lidar", None)
+    if lidar is not None and hasattr(lidar, "mount_x_m"):
+        out["lidar_mount"] = (lidar.mount_x_m, lidar.mount_y_m, lidar.mount_yaw_rad)
+        out["range_min_m"] = float(lidar.range_min_m)
+        out["range_max_m"] = float(lidar.range_max_m)
+    robot = _attr(base, "robot", None)
+    if isinstance(robot, str) and robot != "corobot":
+        from corobot_env.envs.robots import robot_profile
+
+        profile = robot_profile(robot)
+        out["robot"] = robot
+        out["safety_margin_m"] = profile.safety_margin_m
+        out["cruise_speed_mps"] = profile.cruise_speed_mps
+        out["max_wheel_accel_mps2"] = _drive(base).max_wheel_accel_mps2
+    return out
 
 
 def _attr(base: Any, name: str, default: Any) -> Any:
@@ -235,8 +256,12 @@ def run_episode(
             (``step`` from 1; e.g. a demo's overlay or progress). Outside the ``act`` timing;
             it must not change the env or the policy if the result is to stay reproducible.
     """
-    obs, info = env.reset(seed=int(seed), options={"scenario": scenario})
+    options: dict[str, Any] = {"scenario": scenario}
+    if getattr(scenario, "world", ""):  # a scenario on its own world (e.g. a BARN suite's)
+        options["world"] = scenario.world
+    obs, info = env.reset(seed=int(seed), options=options)
     base = getattr(env, "unwrapped", env)
+    _check_scenario_world(base, scenario)
     ctx = context if context is not None else policy_context(env, scenario, map_access)
     policy.reset(seed=int(seed), context=ctx)
     poses, fused = [_truth_pose(info, base)], [_fused_pose(obs, info)]
@@ -259,6 +284,18 @@ def run_episode(
     truth = truth_clearance(env)
     result = _result(np.array(poses), ctx, scenario, truth, outcome, names, safety_distance_m)
     return replace(result, fused_trajectory=np.array(fused))
+
+
+def _check_scenario_world(base: Any, scenario: Any) -> None:
+    """Raise when a scenario names its world's hash and the env's world is another."""
+    want = getattr(scenario, "world_hash", "")
+    world = getattr(base, "world", None)
+    have = getattr(getattr(world, "meta", None), "world_hash", None)
+    if want and have is not None and have != want:
+        raise EvaluationError(
+            f"scenario {scenario.id!r}: world {scenario.world!r} has hash {have}, but the "
+            f"scenario was made on {want}; regenerate the suite"
+        )
 
 
 def _result(

@@ -118,8 +118,9 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
     """Load (from the cache) or build a world.
 
     Args:
-        name_or_path: ``"freiburg-campus"``, ``"small-test"``, or a path to a ``CLOUD.npz``, a
-            saved world ``.npz`` or a sensor log.
+        name_or_path: ``"freiburg-campus"``, ``"small-test"``, a shipped BARN world
+            (``"barn-N"``, :mod:`.barn`), or a path to a ``CLOUD.npz``, a saved world ``.npz``,
+            a sensor log or a BARN ``.world[.gz]`` file (its ``path_N.npy`` found by name).
         **params: :class:`WorldParams` fields (unknown keys raise).
 
     Returns:
@@ -128,6 +129,10 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
     Raises:
         WorldError: unknown name, unreadable file, bad parameters, or data without returns.
     """
+    from corobot_env.worlds import barn
+
+    if barn.is_barn_source(name_or_path):  # barn-N or a BARN .world[.gz] file
+        return barn.load_barn_world(name_or_path, **params)
     kind, path, name = _resolve(name_or_path)
     p = WorldParams.from_kwargs({**_defaults(name_or_path), **params})
     if kind == "world":
@@ -189,8 +194,9 @@ def _resolve(name_or_path: str | os.PathLike[str]) -> tuple[str, Path, str]:
     path = Path(text)
     if not path.is_file():
         raise WorldError(
-            f"world {text!r}: neither a shipped world ({', '.join(sorted(SHIPPED_WORLDS))}) "
-            "nor an existing file (a CLOUD.npz, a saved world .npz or a sensor log)"
+            f"world {text!r}: neither a shipped world ({', '.join(sorted(SHIPPED_WORLDS))}, "
+            "barn-0 … barn-249) nor an existing file (a CLOUD.npz, a saved world .npz, a sensor "
+            "log or a BARN .world[.gz])"
         )
     name = path.name.split(".")[0]
     if path.suffix == ".npz":

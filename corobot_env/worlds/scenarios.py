@@ -34,8 +34,12 @@ from corobot_env.worlds.errors import WorldError
 SUITE_KEYS = frozenset(
     {"world", "world_hash", "anchor", "inflation_m", "prior_margin_m", "map_access", "scenarios"}
 )
-OPTIONAL_KEYS = frozenset({"generator", "notes", "name"})
+OPTIONAL_KEYS = frozenset({"generator", "notes", "name", "env"})
 SCENARIO_KEYS = frozenset({"id", "split", "start", "goal", "shortest_m", "difficulty"})
+#: A scenario may name its own world (and that world's hash); the suite's world otherwise.
+SCENARIO_OPTIONAL = frozenset({"world", "world_hash"})
+#: ``env`` (top level): Corobot-RHC-v0 settings the suite's rules fix.
+ENV_KEYS = frozenset({"robot", "goal_tolerance_m", "time_limit_s"})
 ANCHOR_KEYS = frozenset({"lat", "lon", "heading_deg"})
 SPLITS = ("train", "test")
 MAP_ACCESS = ("prior", "online")
@@ -52,6 +56,8 @@ class Scenario:
         goal: (N m, E m) goal position, local NED.
         shortest_m: proved grid shortest path length, m (inflated truth, observed free space).
         difficulty: ``shortest_m`` / straight-line distance (≥ 1).
+        world: the scenario's own world (name or path; "" = the suite's world).
+        world_hash: that world's hash ("" when the scenario uses the suite's world).
     """
 
     id: str
@@ -60,6 +66,8 @@ class Scenario:
     goal: tuple[float, float]
     shortest_m: float
     difficulty: float
+    world: str = ""
+    world_hash: str = ""
 
     @property
     def straight_m(self) -> float:
@@ -117,12 +125,22 @@ class Suite:
             "inflation_m": self.inflation_m,
             "prior_margin_m": self.prior_margin_m,
             "map_access": self.map_access,
-            "scenarios": [
-                {**asdict(s), "start": list(s.start), "goal": list(s.goal)} for s in self.scenarios
-            ],
+            "scenarios": [_scenario_json(s) for s in self.scenarios],
         }
         out.update(self.extra)
         return out
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """``Corobot-RHC-v0`` keyword arguments the suite's rules fix (its ``env`` key).
+
+        ``time_limit_s`` becomes ``max_episode_steps`` at the env's default 0.1 s period.
+        """
+        env = dict(self.extra.get("env") or {})
+        limit = env.pop("time_limit_s", None)
+        if limit is not None:
+            env["max_episode_steps"] = round(float(limit) / 0.1)
+        return env
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the suite as indented JSON; returns the path."""
@@ -225,17 +243,54 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
     )
 
 
-def required_margin_m() -> float:
-    """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use."""
+def required_margin_m(robot: str | None = None) -> float:
+    """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use.
+
+    ``robot``: a robot profile (:mod:`corobot_env.envs.robots`; None: the Corobot's, whose d_s
+    is :data:`corobot_env.core.margins.SAFETY_DISTANCE_M`).
+    """
+    if robot is not None:
+        from corobot_env.envs.robots import robot_profile
+
+        try:
+            profile = robot_profile(robot)
+        except Exception as exc:
+            raise WorldError(str(exc)) from exc
+        return round(profile.drive.footprint_radius_m + profile.safety_margin_m, 4)
     from corobot_env.core.margins import SAFETY_DISTANCE_M
     from corobot_env.envs.kinematics import DiffDriveParams
 
     return round(DiffDriveParams().footprint_radius_m + SAFETY_DISTANCE_M, 4)
 
 
+def _scenario_json(s: Scenario) -> dict[str, Any]:
+    out = {**asdict(s), "start": list(s.start), "goal": list(s.goal)}
+    for key in SCENARIO_OPTIONAL:
+        if not out[key]:
+            del out[key]
+    return out
+
+
+def _env_rules(data: dict[str, Any], where: str) -> str | None:
+    """Validate the optional ``env`` object; returns its robot (None: the default robot)."""
+    env = data.get("env")
+    if env is None:
+        return None
+    if not isinstance(env, dict):
+        raise WorldError(f"{where}: 'env' must be an object with keys from {sorted(ENV_KEYS)}")
+    _check_keys(env, frozenset(), ENV_KEYS, f"{where}: env")
+    for key in ("goal_tolerance_m", "time_limit_s"):
+        if key in env and _number(env[key], f"{where}: env.{key}") <= 0:
+            raise WorldError(f"{where}: env.{key} must be > 0")
+    robot = env.get("robot")
+    if robot is not None and not isinstance(robot, str):
+        raise WorldError(f"{where}: env.robot must be a robot profile name")
+    return robot
+
+
 def _margins(data: dict[str, Any], where: str) -> tuple[float, float | None]:
     """``(inflation_m, prior_margin_m)``, each checked against :func:`required_margin_m`."""
-    need = required_margin_m()
+    need = required_margin_m(_env_rules(data, where))
     inflation = _number(data["inflation_m"], f"{where}: inflation_m")
     if inflation < need - 1e-9:
         raise WorldError(
@@ -284,7 +339,10 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
 def _parse_scenario(s: Any, where: str) -> Scenario:
     if not isinstance(s, dict):
         raise WorldError(f"{where}: a scenario is a JSON object")
-    _check_keys(s, SCENARIO_KEYS, frozenset(), where)
+    _check_keys(s, SCENARIO_KEYS, SCENARIO_OPTIONAL, where)
+    for key in SCENARIO_OPTIONAL:
+        if key in s and not isinstance(s[key], str):
+            raise WorldError(f"{where}: {key!r} must be a string (a world name or path; hash)")
     if not isinstance(s["id"], str) or not s["id"]:
         raise WorldError(f"{where}: 'id' must be a non-empty string")
     if s["split"] not in SPLITS:
@@ -302,4 +360,6 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
         goal=(goal[0], goal[1]),
         shortest_m=shortest,
         difficulty=difficulty,
+        world=s.get("world", ""),
+        world_hash=s.get("world_hash", ""),
     )

@@ -1,0 +1,102 @@
+"""Robot profiles: which robot ``Corobot-RHC-v0`` simulates (``gym.make(..., robot="jackal")``).
+
+A profile is the drive (:class:`~corobot_env.envs.kinematics.DiffDriveParams`), the LIDAR
+(:class:`~corobot_env.envs.lidar.LidarParams`), whether GPS is fitted, the clearance d_s that
+planners keep beyond the footprint, and a cruise speed; the env's ``drive``/``lidar``/``gps``
+arguments still override single models. Policies read all of it through
+:class:`~corobot_env.baselines.policy.PolicyContext`, never from module constants.
+
+- ``corobot`` (default): the thesis's CoroWare Corobot (``DiffDriveParams()``,
+  ``LidarParams()``, GPS on, d_s = :data:`corobot_env.core.margins.SAFETY_DISTANCE_M`).
+- ``jackal``: the Clearpath Jackal of the BARN Challenge. Footprint 0.508 m × 0.430 m
+  (Clearpath's published outer dimensions). Track 0.37559 m with the controller's
+  ``wheel_separation_multiplier`` 1.5 (skid steer), wheel radius 0.098 m
+  (``jackal_description/urdf/jackal.urdf.xacro``). Limits from ``jackal_control/config/
+  control.yaml`` (``jackal/jackal``): 2.0 m/s, 4.0 rad/s, 20 m/s² linear and 25 rad/s²
+  angular acceleration. The model has one wheel-acceleration limit: 25 rad/s² × 0.563 m / 2 =
+  7.0 m/s² per wheel (the binding one for turning, and above the μg ≈ 4.9 m/s² traction of
+  Gazebo's wheels, μ = 0.5, anyway). LIDAR: the challenge mounts a Hokuyo UST-10LX
+  (``JACKAL_LASER_MODEL=ust10``; Gazebo model: 720 beams over 270°, 0.1–30 m, 50 Hz, σ 1 mm)
+  0.065 m behind the front mount (0.12 m ahead of the centre): 0.055 m ahead. The profile keeps
+  the UTM-30LX model (1081 beams over 270°, 0.1–30 m, 40 Hz, σ 10 mm) at that mount: the
+  same field of view and range, a finer beam spacing, and the observation layout every policy
+  and checkpoint expects (docs/barn.md). No GPS (BARN's Jackal localises by wheel odometry and
+  IMU). d_s 0.03 m: BARN's narrowest passages leave 0.375 m from their centre line to a
+  cylinder, so a circumscribed disc (0.333 m) plus d_s must stay below that.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from corobot_env.core.margins import SAFETY_DISTANCE_M
+from corobot_env.envs import EnvError
+from corobot_env.envs.kinematics import DiffDriveParams
+from corobot_env.envs.lidar import LidarParams
+
+__all__ = ["ROBOTS", "RobotProfile", "robot_profile"]
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """One robot the env can simulate (SI units).
+
+    Attributes:
+        name: the ``robot=`` name.
+        drive: drive geometry and limits.
+        lidar: scan geometry, noise and mount.
+        gps_enabled: whether the robot has a GPS receiver (False: INS + encoders only).
+        safety_margin_m: clearance planners keep beyond the footprint's circumscribed disc, m.
+        cruise_speed_mps: the speed planners aim for on open ground, m/s (≤ the drive's).
+        description: one line for humans.
+    """
+
+    name: str
+    drive: DiffDriveParams = field(default_factory=DiffDriveParams)
+    lidar: LidarParams = field(default_factory=LidarParams)
+    gps_enabled: bool = True
+    safety_margin_m: float = SAFETY_DISTANCE_M
+    cruise_speed_mps: float = 0.33
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.safety_margin_m) and 0.0 <= self.safety_margin_m <= 2.0):
+            raise EnvError(f"robot {self.name!r}: safety_margin_m must be in 0–2 m")
+        if not (0.0 < self.cruise_speed_mps <= self.drive.max_speed_mps):
+            raise EnvError(f"robot {self.name!r}: cruise_speed_mps must be in (0, max speed]")
+
+
+JACKAL_DRIVE = DiffDriveParams(
+    track_m=0.37559,
+    wheel_radius_m=0.098,
+    max_wheel_speed_mps=2.0,
+    max_yaw_rate_rps=4.0,
+    max_wheel_accel_mps2=round(25.0 * 0.37559 * 1.5 / 2.0, 3),
+    skid_factor=1.5,
+    length_m=0.508,
+    width_m=0.430,
+)
+
+ROBOTS: dict[str, RobotProfile] = {
+    "corobot": RobotProfile("corobot", description="CoroWare Corobot, UTM-30LX, INS, GPS"),
+    "jackal": RobotProfile(
+        "jackal",
+        drive=JACKAL_DRIVE,
+        lidar=LidarParams(mount_x_m=0.055),
+        gps_enabled=False,
+        safety_margin_m=0.03,
+        cruise_speed_mps=1.5,
+        description="Clearpath Jackal (BARN Challenge), 270° LIDAR, wheel odometry + IMU",
+    ),
+}
+
+
+def robot_profile(name: str) -> RobotProfile:
+    """The profile called ``name``; raises :class:`EnvError` naming the known robots."""
+    try:
+        return ROBOTS[name]
+    except (KeyError, TypeError):
+        raise EnvError(
+            f"Corobot-RHC-v0: unknown robot {name!r}; known robots: {', '.join(ROBOTS)}"
+        ) from None
