@@ -226,6 +226,8 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
 
     ``gym.make("Corobot-RHC-v0", render_mode=None, **kwargs)`` with the fields of
     :class:`EnvConfig`; unknown keys and out-of-range values raise :class:`EnvError`.
+    ``robot="jackal"`` simulates the BARN Challenge's Clearpath Jackal instead of the Corobot
+    (:mod:`corobot_env.envs.robots`: its drive, LIDAR, no GPS and d_s; docs/barn.md).
     ``render_mode`` ``"rgb_array"`` returns a top view (map, robot, rays, path, goal, a
     policy's overlay set by :meth:`set_overlay`); ``"human"`` shows it with matplotlib.
 

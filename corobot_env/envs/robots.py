@@ -16,13 +16,17 @@ arguments still override single models. Policies read all of it through
   angular acceleration. The model has one wheel-acceleration limit: 25 rad/s² × 0.563 m / 2 =
   7.0 m/s² per wheel (the binding one for turning, and above the μg ≈ 4.9 m/s² traction of
   Gazebo's wheels, μ = 0.5, anyway). LIDAR: the challenge mounts a Hokuyo UST-10LX
-  (``JACKAL_LASER_MODEL=ust10``; Gazebo model: 720 beams over 270°, 0.1–30 m, 50 Hz, σ 1 mm)
-  0.065 m behind the front mount (0.12 m ahead of the centre): 0.055 m ahead. The profile keeps
-  the UTM-30LX model (1081 beams over 270°, 0.1–30 m, 40 Hz, σ 10 mm) at that mount: the
-  same field of view and range, a finer beam spacing, and the observation layout every policy
-  and checkpoint expects (docs/barn.md). No GPS (BARN's Jackal localises by wheel odometry and
-  IMU). d_s 0.03 m: BARN's narrowest passages leave 0.375 m from their centre line to a
-  cylinder, so a circumscribed disc (0.333 m) plus d_s must stay below that.
+  (``JACKAL_LASER_MODEL=ust10`` in run.py) 0.065 m behind the front mount, which is 0.12 m
+  ahead of the centre: 0.055 m ahead. Its Gazebo model (``jackal_description/urdf/accessories/
+  hokuyo_ust10.urdf.xacro``) is 720 beams from −2.35619 to +2.35619 rad (270°), 0.1–30 m,
+  50 Hz, Gaussian σ 1 mm; the profile uses exactly that geometry and rate with the UTM-30LX's
+  ray model. Against the UTM-30LX (1081 beams, 40 Hz, σ 10 mm) it has the same field of view
+  and range and a coarser beam spacing (0.375° vs 0.25°: 1.6 cm between beams at 2.5 m, well
+  under a 15 cm cylinder), so the difference does not matter for BARN; matching it keeps the
+  scans policies see the challenge's and costs a third fewer rays (docs/barn.md). No GPS
+  (BARN's Jackal localises by wheel odometry and IMU). d_s 0.03 m: BARN's narrowest passages
+  leave 0.375 m from their centre line to a cylinder, so a circumscribed disc (0.333 m) plus
+  d_s must stay below that.
 """
 
 from __future__ import annotations
@@ -78,12 +82,25 @@ JACKAL_DRIVE = DiffDriveParams(
     width_m=0.430,
 )
 
+#: The UST-10LX as the Jackal's Gazebo model has it, at the BARN Challenge's mount.
+UST10_LIDAR = LidarParams(
+    n_beams=720,
+    angle_min_rad=-2.35619,
+    angle_increment_rad=2 * 2.35619 / 719,
+    rate_hz=50.0,
+    range_min_m=0.1,
+    range_max_m=30.0,
+    sigma_near_m=0.001,
+    sigma_far_m=0.001,
+    mount_x_m=0.055,
+)
+
 ROBOTS: dict[str, RobotProfile] = {
     "corobot": RobotProfile("corobot", description="CoroWare Corobot, UTM-30LX, INS, GPS"),
     "jackal": RobotProfile(
         "jackal",
         drive=JACKAL_DRIVE,
-        lidar=LidarParams(mount_x_m=0.055),
+        lidar=UST10_LIDAR,
         gps_enabled=False,
         safety_margin_m=0.03,
         cruise_speed_mps=1.5,

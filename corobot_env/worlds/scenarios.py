@@ -15,8 +15,14 @@ circumscribed radius + d_s, :mod:`corobot_env.core.margins`) inside observed fre
 surface) is the clearance at which every scenario is also reachable on the prior map
 (:mod:`.prior_reach`); it is required for ``map_access="prior"`` and may be null for
 ``"online"``. Loading checks both against the shared margin: a suite proved closer than
-footprint + d_s is rejected. Extra keys (``generator``, ``notes``) are allowed only at
-the top level, where the generator records its seed and parameters.
+footprint + d_s is rejected. Extra keys (``generator``, ``notes``, ``name``) are allowed only
+at the top level, where the generator records its seed and parameters.
+
+Two optional parts serve suites over many worlds (BARN, :mod:`.barn`): a scenario may carry
+its own ``"world"`` (name or path) and ``"world_hash"``, which episodes then run on instead of
+the suite's ``world`` (the first scenario's); and a top-level ``"env"`` object
+(``robot``, ``goal_tolerance_m``, ``time_limit_s``) fixes the env settings the suite's rules
+need (:attr:`Suite.env_kwargs`); its robot's footprint + d_s is the least ``inflation_m``.
 """
 
 from __future__ import annotations
