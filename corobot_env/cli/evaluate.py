@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", choices=("train", "test"), default="test")
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument("--max-steps", type=int, default=None, help="env time limit, steps")
+    parser.add_argument(
+        "--robot", default=None, help="robot profile (default: the suite's, else corobot)"
+    )
 
 
 def parse_policy(spec: str) -> tuple[str, str | None]:
@@ -101,7 +104,13 @@ def run(args: argparse.Namespace) -> int:
 
     suite = load_suite(args.suite)
     episodes = _episodes(suite, args.split, args.episodes, args.seed0)
-    env_kw = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    from corobot_env.evaluation.bench import suite_env_kwargs
+
+    env_kw: dict[str, Any] = suite_env_kwargs(suite)  # the suite's rules (BARN: jackal, 1 m, 100 s)
+    if args.max_steps:
+        env_kw["max_episode_steps"] = args.max_steps
+    if args.robot:
+        env_kw["robot"] = args.robot
     env = make_corobot_env(suite.world, **env_kw)
     policy, name, loaded = make_policy(args.policy, env)
     print(
@@ -165,6 +174,8 @@ def _command(args: argparse.Namespace) -> str:
     parts = ["corobot", "eval", "--policy", args.policy, "--suite", str(args.suite)]
     if args.episodes is not None:
         parts += ["--episodes", str(args.episodes)]
+    if getattr(args, "robot", None):
+        parts += ["--robot", args.robot]
     parts += ["--split", args.split, "--seed0", str(args.seed0), "--out", str(args.out)]
     return shlex.join(parts)
 

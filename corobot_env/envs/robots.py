@@ -53,6 +53,8 @@ class RobotProfile:
         gps_enabled: whether the robot has a GPS receiver (False: INS + encoders only).
         safety_margin_m: clearance planners keep beyond the footprint's circumscribed disc, m.
         cruise_speed_mps: the speed planners aim for on open ground, m/s (≤ the drive's).
+        planning_radius_m: the disc planners model the robot as, m (None: the footprint's
+            circumscribed radius). Contacts are always the footprint rectangle's.
         description: one line for humans.
     """
 
@@ -62,7 +64,14 @@ class RobotProfile:
     gps_enabled: bool = True
     safety_margin_m: float = SAFETY_DISTANCE_M
     cruise_speed_mps: float = 0.33
+    planning_radius_m: float | None = None
     description: str = ""
+
+    @property
+    def planner_radius_m(self) -> float:
+        """The disc planners use, m: ``planning_radius_m`` or the circumscribed radius."""
+        r = self.planning_radius_m
+        return self.drive.footprint_radius_m if r is None else r
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.safety_margin_m) and 0.0 <= self.safety_margin_m <= 2.0):

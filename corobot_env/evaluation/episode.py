@@ -165,6 +165,7 @@ def _profile_context(base: Any) -> dict[str, Any]:
 
         profile = robot_profile(robot)
         out["robot"] = robot
+        out["footprint_radius_m"] = profile.planner_radius_m
         out["safety_margin_m"] = profile.safety_margin_m
         out["cruise_speed_mps"] = profile.cruise_speed_mps
         out["max_wheel_accel_mps2"] = _drive(base).max_wheel_accel_mps2

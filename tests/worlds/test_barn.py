@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gzip
+import itertools
 import math
 from pathlib import Path
 
@@ -45,7 +46,7 @@ def _run_py_length(cells: np.ndarray) -> float:
     pts = [(-2.25, 3.0)]
     pts += [(x * 0.15 - 0.075 - 30 * 0.15, y * 0.15 + 0.075 + 5) for x, y in cells]
     pts.append((-2.25, 13.0))
-    return sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True))
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(pts))
 
 
 def test_the_pack_ships_250_worlds_with_their_paths() -> None:
@@ -56,7 +57,7 @@ def test_the_pack_ships_250_worlds_with_their_paths() -> None:
     assert src.path_cells.shape == (43, 2)
     assert src.reference_length_m == pytest.approx(_run_py_length(src.path_cells), abs=1e-9)
     assert src.optimal_time_s == pytest.approx(src.reference_length_m / 2.0)
-    with pytest.raises(WorldError, match="barn-250.*not shipped"):
+    with pytest.raises(WorldError, match=r"barn-250.*not shipped"):
         barn.shipped_source("barn-250")
 
 
@@ -131,7 +132,11 @@ def test_the_shipped_suite_follows_the_challenge() -> None:
     suite = load_suite("barn")
     assert len(suite.scenarios) == 250 and len(suite.split("test")) == 42
     assert all(int(s.id.split("-")[1]) % 6 == 0 for s in suite.split("test"))
-    assert suite.env_kwargs == {"robot": "jackal", "goal_tolerance_m": 1.0, "max_episode_steps": 1000}
+    assert suite.env_kwargs == {
+        "robot": "jackal",
+        "goal_tolerance_m": 1.0,
+        "max_episode_steps": 1000,
+    }
     sc = suite.scenario("barn-42")
     assert sc.world == "barn-42" and sc.world_hash == load_world("barn-42").meta.world_hash
     assert sc.start[:2] == (3.0, -2.25) and sc.goal == (13.0, -2.25)
@@ -162,7 +167,31 @@ def test_the_pack_matches_the_original_files() -> None:
     for n in (0, 99, 249):
         path = SHARED / "worlds" / f"world_{n}.world.gz"
         k = int(np.flatnonzero(pack["index"] == n)[0])
-        assert hashlib.sha256(gzip.decompress(path.read_bytes())).hexdigest() == (
-            pack["sdf_sha256"][k]
+        assert (
+            hashlib.sha256(gzip.decompress(path.read_bytes())).hexdigest()
+            == (pack["sdf_sha256"][k])
         )
         assert barn.read_barn(path).data_hash == barn.shipped_source(f"barn-{n}").data_hash
+
+
+def test_bench_and_eval_run_barn_scenarios_on_their_own_worlds(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    import json
+
+    from corobot_env.cli import main
+
+    out = tmp_path / "b"
+    args = ["bench", "--suite", "barn", "--policies", "apf", "--seeds", "1", "--split", "all"]
+    args += ["--scenarios", "barn-1,barn-6", "--max-steps", "15", "--executor", "serial"]
+    assert main([*args, "--no-plots", "--out", str(out)]) == 0
+    params = json.loads((out / "params.json").read_text())
+    assert params["env_kwargs"] == {
+        "goal_tolerance_m": 1.0, "max_episode_steps": 15, "robot": "jackal"
+    }  # fmt: skip
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert len(rows) == 3 and "BARN" in capsys.readouterr().out
+    ev = tmp_path / "e"
+    assert main(["eval", "--policy", "apf", "--suite", "barn", "--episodes", "1",
+                 "--max-steps", "10", "--out", str(ev)]) == 0  # fmt: skip
+    assert json.loads((ev / "eval.json").read_text())["episodes"] == 1
