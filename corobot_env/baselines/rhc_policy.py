@@ -160,7 +160,7 @@ class RHCPolicy:
             safety_margin_m=ctx.margin_m(self._base_params.safety_margin_m),
         )
         if self.settings.unknown_blocked and self._map_knows_free_space(ctx):
-            params = dataclasses.replace(params, unknown_is_free=False)
+            params = dataclasses.replace(params, unknown_blocked=True)
         if self.planner.params != params:
             self.planner = RHCPlanner(params)
         self.planner.reset()

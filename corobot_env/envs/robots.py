@@ -34,8 +34,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from corobot_env.core.margins import SAFETY_DISTANCE_M
-from corobot_env.envs import EnvError
+from corobot_env.core.margins import ROBOT_SAFETY_DISTANCE_M, SAFETY_DISTANCE_M
+from corobot_env.core.robot import ROBOT_FOOTPRINTS
+from corobot_env.envs.errors import EnvError
 from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.envs.lidar import LidarParams
 
@@ -87,8 +88,8 @@ JACKAL_DRIVE = DiffDriveParams(
     max_yaw_rate_rps=4.0,
     max_wheel_accel_mps2=round(25.0 * 0.37559 * 1.5 / 2.0, 3),
     skid_factor=1.5,
-    length_m=0.508,
-    width_m=0.430,
+    length_m=ROBOT_FOOTPRINTS["jackal"][0],
+    width_m=ROBOT_FOOTPRINTS["jackal"][1],
 )
 
 #: The UST-10LX as the Jackal's Gazebo model has it, at the BARN Challenge's mount.
@@ -111,7 +112,7 @@ ROBOTS: dict[str, RobotProfile] = {
         drive=JACKAL_DRIVE,
         lidar=UST10_LIDAR,
         gps_enabled=False,
-        safety_margin_m=0.03,
+        safety_margin_m=ROBOT_SAFETY_DISTANCE_M["jackal"],
         cruise_speed_mps=1.5,
         description="Clearpath Jackal (BARN Challenge), 270° LIDAR, wheel odometry + IMU",
     ),

@@ -48,8 +48,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.margins import proof_margin_m
 from corobot_env.worlds import cache, truth
 from corobot_env.worlds.errors import WorldError
+from corobot_env.worlds.grid import OccupancyGrid2D
 from corobot_env.worlds.world import World, WorldMeta, distance_field, squared_cells, truth_hash
 
 F64 = npt.NDArray[np.float64]
@@ -378,7 +380,9 @@ def source_of(name_or_path: str | os.PathLike[str], path_file: str | None = None
 def is_barn_source(name_or_path: str | os.PathLike[str]) -> bool:
     """Whether :func:`~corobot_env.worlds.load_world` should read this as a BARN world."""
     text = os.fspath(name_or_path)
-    return is_shipped_barn(text) or (is_barn_world_file(text) and Path(text).is_file())
+    if text.startswith(NAME_PREFIX) and not Path(text).exists():
+        return True  # barn-N: shipped, or an error that names the shipped range
+    return is_barn_world_file(text) and Path(text).is_file()
 
 
 # ------------------------------------------------------------------------------- building
@@ -414,8 +418,6 @@ def build_barn_world(
     carved = truth.carve_free(raster, o, ends.reshape(-1, 2), math.inf)
     free = truth.close_gaps(carved, occupied, close_cells)
     origin = np.asarray(raster.origin_ne)
-    from corobot_env.envs.grid import OccupancyGrid2D
-
     grid = OccupancyGrid2D(
         origin, resolution_m, occupied, free, distance_field(occupied, resolution_m)
     )
@@ -580,11 +582,9 @@ def make_suite(sources: list[BarnSource], name: str = "barn", notes: str = "") -
     ``inflation_m`` is the Jackal's circumscribed radius + its d_s (the rules' robot), and every
     scenario is checked reachable on its world's truth inflated by it.
     """
-    from corobot_env.worlds.scenarios import required_margin_m
-
     if not sources:
         raise WorldError(f"BARN suite {name!r}: no worlds")
-    inflation = required_margin_m("jackal")
+    inflation = proof_margin_m("jackal")
     scenarios, blocked = [], []
     first: World | None = None
     for k, src in enumerate(sources):

@@ -35,6 +35,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from corobot_env.core.margins import SAFETY_DISTANCE_M, proof_margin_m
+from corobot_env.core.robot import ROBOT_FOOTPRINTS, footprint_radius_m
 from corobot_env.worlds.errors import WorldError
 
 SUITE_KEYS = frozenset(
@@ -252,21 +254,14 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
 def required_margin_m(robot: str | None = None) -> float:
     """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use.
 
-    ``robot``: a robot profile (:mod:`corobot_env.envs.robots`; None: the Corobot's, whose d_s
-    is :data:`corobot_env.core.margins.SAFETY_DISTANCE_M`).
+    ``robot``: a robot profile's name (:data:`corobot_env.core.robot.ROBOT_FOOTPRINTS`; None:
+    the Corobot, whose d_s is :data:`corobot_env.core.margins.SAFETY_DISTANCE_M`).
     """
-    if robot is not None:
-        from corobot_env.envs.robots import robot_profile
-
-        try:
-            profile = robot_profile(robot)
-        except Exception as exc:
-            raise WorldError(str(exc)) from exc
-        return round(profile.drive.footprint_radius_m + profile.safety_margin_m, 4)
-    from corobot_env.core.margins import SAFETY_DISTANCE_M
-    from corobot_env.envs.kinematics import DiffDriveParams
-
-    return round(DiffDriveParams().footprint_radius_m + SAFETY_DISTANCE_M, 4)
+    if robot is None:
+        return round(footprint_radius_m() + SAFETY_DISTANCE_M, 4)
+    if robot not in ROBOT_FOOTPRINTS:
+        raise WorldError(f"unknown robot {robot!r}; known robots: {', '.join(ROBOT_FOOTPRINTS)}")
+    return proof_margin_m(robot)
 
 
 def _scenario_json(s: Scenario) -> dict[str, Any]:
