@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from corobot_env.core.records import from_mapping
+from corobot_env.data import CORPUS_LOGS
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.worlds import cache, truth
 from corobot_env.worlds.errors import WorldError
@@ -36,7 +37,10 @@ SMALL_TEST_BOX = (-12.0, 18.0, -12.0, 18.0)
 SHIPPED_WORLDS: dict[str, tuple[str, str, dict[str, Any]]] = {
     "freiburg-campus": ("log", "freiburg-campus", {}),
     "small-test": ("cloud", "data/small-test.cloud.npz", {"crop_ne": SMALL_TEST_BOX}),
+    **{name: ("log", name, {}) for name in CORPUS_LOGS},
 }
+#: The world corpus: the campus and the nine Radish logs (``corobot worlds list``).
+CORPUS_WORLDS: tuple[str, ...] = ("freiburg-campus", *CORPUS_LOGS)
 
 
 _UNKNOWN = "unknown world parameters {unknown}; known: {known}"
@@ -66,6 +70,8 @@ class WorldParams:
             shipped anchor of a shipped log, else not geo-referenced).
         prior_isolevel: isolevel of the prior map, m (None: the terrain's default).
         prior_min_cell_m: smallest prior-map cell, m (None: the terrain's default).
+        max_range_m: a log's no-return threshold, m (readings at or above it are no return;
+            None: learnt from the log's readings, see ``corobot_env.fusion.read_log``).
     """
 
     resolution_m: float = 0.05
@@ -78,11 +84,12 @@ class WorldParams:
     anchor: tuple[float, float, float] | None = None
     prior_isolevel: float | None = None
     prior_min_cell_m: float | None = None
+    max_range_m: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("resolution_m", "max_carve_m"):
+        for name in ("resolution_m", "max_carve_m", "max_range_m"):
             value = getattr(self, name)
-            if value is None and name == "max_carve_m":
+            if value is None and name != "resolution_m":
                 continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise WorldError(f"world parameter {name} must be a number > 0, got {value!r}")
@@ -189,7 +196,10 @@ def cloud_and_range(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # synthetic-stamp notes of planar logs
-            log = read_log(path)
+            options: dict[str, Any] = {}
+            if p.max_range_m is not None:
+                options["max_range_m"] = p.max_range_m
+            log = read_log(path, **options)
             trajectory = fuse(log, rig, anchor=anchor)
             sensor_range = None if log.scans is None else float(log.scans.range_max)
             return register(log, trajectory, rig), sensor_range
@@ -201,6 +211,11 @@ def cloud_and_range(
 
 def load_prior(world: World) -> ImplicitTerrain:
     """The prior map of ``world``: ``ImplicitTerrain.build`` on the same cloud, cached on disk.
+
+    Returned as the terrain's :meth:`~corobot_env.terrain.terrain.ImplicitTerrain.clearance_view`:
+    a planner's clearance is the distance to the returns (within one cell), not to the
+    isosurface ``isolevel`` outside them, so d_s + footprint is the whole margin and a 1.2 m
+    corridor stays open on the prior.
 
     The cloud is rebuilt from the world's source (a shipped name or the file it came from, also
     for a world read from a saved file), cropped like the world; ``prior_isolevel`` /
@@ -226,7 +241,7 @@ def load_prior(world: World) -> ImplicitTerrain:
 
     key = cache.cache_key(m.world_hash, options, "prior")
     entry = cache.cache_dir() / "priors" / f"{m.name}-{key}.npz"
-    return cache.cached(entry, build, _save_prior, ImplicitTerrain.load)
+    return cache.cached(entry, build, _save_prior, ImplicitTerrain.load).clearance_view()
 
 
 def _save_prior(terrain: ImplicitTerrain, path: Path) -> None:
