@@ -67,6 +67,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"
     )
     parser.add_argument(
+        "--robot", default=None,
+        help="robot profile: corobot, jackal (default: the suite's, else corobot)",
+    )  # fmt: skip
+    parser.add_argument(
         "--policy-arg", action="append", default=[], metavar="POLICY:KEY=VALUE",
         help="override one parameter, e.g. dwa:w_heading=0.8 (repeatable)",
     )  # fmt: skip
@@ -219,7 +223,12 @@ def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, A
     kwargs = policy_kwargs(policies, args.policy_arg)
     for name, path in paths.items():
         kwargs.setdefault(name, {})["path"] = path
-    env_kwargs = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    env_kwargs: dict[str, Any] = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    if args.robot:
+        from corobot_env.envs.robots import robot_profile
+
+        robot_profile(args.robot)  # an unknown name fails here, naming the known ones
+        env_kwargs["robot"] = args.robot
     safety = SAFETY_DISTANCE_M if args.safety_distance is None else args.safety_distance
     ids = args.scenarios.split(",") if args.scenarios else None
     split = None if args.split == "all" else args.split
@@ -272,6 +281,11 @@ def _write(args: argparse.Namespace, suites: list[Any], tasks: list[Any], result
             if not mine or first is None:
                 continue
             scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in mine)]
+            if any(sc.world for sc in scenarios):  # scenarios on their own worlds (BARN)
+                own = {t.scenario_id: t for t in tasks if t.suite.name == suite.name}
+                for sc in scenarios:
+                    plots.plot_trajectories(mine, bench.world_truth(own[sc.id]), [sc], out)
+                continue
             single = len(suites) == 1 and truth is not None
             grid = truth.result() if single and truth is not None else bench.world_truth(first)
             folder = out if len(suites) == 1 else out / suite.name
@@ -310,6 +324,7 @@ def run(args: argparse.Namespace) -> int:
         "policies": {p: policy_parameters(p, kwargs.get(p, {})) for p in policies},
         "seeds": [args.seed0 + k for k in range(args.seeds)], "executor": args.executor,
         "split": args.split, "safety_distance_m": safety,
+        "env_kwargs": dict(tasks[0].env_kwargs) if tasks else {},
         "wall_s": round(time.perf_counter() - t0, 1), "versions": _versions(),
         "load_average": {"start": load0, "end": _load()},
     }  # fmt: skip

@@ -48,6 +48,8 @@ class EnvConfig:
     """Everything ``gym.make("Corobot-RHC-v0", **kwargs)`` accepts (unknown keys raise).
 
     Attributes:
+        robot: the robot profile (:mod:`corobot_env.envs.robots`: ``"corobot"``, ``"jackal"``);
+            it supplies the defaults of ``drive``, ``lidar``, ``gps`` and ``safety_margin_m``.
         world: shipped world name or a path (CLOUD.npz, saved world, log).
         world_params: :class:`~corobot_env.worlds.load.WorldParams` fields for building it.
         suite: a scenario suite (shipped name or path); resets then draw its scenarios.
@@ -63,6 +65,7 @@ class EnvConfig:
         render_px: side of the rendered frame, pixels.
     """
 
+    robot: str = "corobot"
     world: str = "freiburg-campus"
     world_params: dict[str, Any] = field(default_factory=dict)
     suite: str | None = None
@@ -112,7 +115,7 @@ class EnvConfig:
             "Corobot-RHC-v0",
             "{where}: unknown arguments {unknown}; known: {known}",
         )
-        fixed = dict(kwargs)
+        fixed = {**_profile_defaults(kwargs), **kwargs}
         for key, kind in NESTED.items():
             value = fixed.get(key)
             if isinstance(value, dict):
@@ -216,6 +219,8 @@ class CorobotRHCEnv(gym.Env[dict[str, F32], F32]):
 
     ``gym.make("Corobot-RHC-v0", render_mode=None, **kwargs)`` with the fields of
     :class:`EnvConfig`; unknown keys and out-of-range values raise :class:`EnvError`.
+    ``robot="jackal"`` simulates the BARN Challenge's Clearpath Jackal instead of the Corobot
+    (:mod:`corobot_env.envs.robots`: its drive, LIDAR, no GPS and d_s; docs/barn.md).
     ``render_mode`` ``"rgb_array"`` returns a top view (map, robot, rays, path, goal, a
     policy's overlay set by :meth:`set_overlay`); ``"human"`` shows it with matplotlib.
 
@@ -484,3 +489,19 @@ def _check_suite_world(suite: Suite, world: World) -> None:
         check_world_hash(suite, world.meta.world_hash)
     except WorldError as exc:
         raise EnvError(f"Corobot-RHC-v0: {exc}") from exc
+
+
+def _profile_defaults(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The robot profile's models for the arguments not given (an unknown robot raises)."""
+    from corobot_env.envs.robots import robot_profile
+
+    robot = kwargs.get("robot", "corobot")
+    profile = robot_profile(robot)
+    if robot == "corobot":
+        return {}
+    return {
+        "drive": profile.drive,
+        "lidar": profile.lidar,
+        "gps": GpsParams(enabled=profile.gps_enabled),
+        "safety_margin_m": profile.safety_margin_m,
+    }

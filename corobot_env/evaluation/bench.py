@@ -121,7 +121,7 @@ def make_tasks(
     if not scenarios:
         raise EvaluationError(f"suite {suite.name!r} has no scenarios in split {split!r}")
     kwargs = policy_kwargs or {}
-    env_kw = tuple(sorted((env_kwargs or {}).items()))
+    env_kw = tuple(sorted({**suite_env_kwargs(suite), **(env_kwargs or {})}.items()))
     out = []
     for p in policies:
         pk = tuple(sorted(kwargs.get(p, {}).items()))
@@ -129,6 +129,11 @@ def make_tasks(
             for seed in seed_list:
                 out.append(EpisodeTask(suite, s.id, p, seed, pk, env_factory, env_kw, safety))
     return out
+
+
+def suite_env_kwargs(suite: Any) -> dict[str, Any]:
+    """The env settings a suite's rules fix (``Suite.env_kwargs``; empty for other suites)."""
+    return dict(getattr(suite, "env_kwargs", {}) or {})
 
 
 def run_bench(
@@ -145,7 +150,16 @@ def run_bench(
 
 
 def world_truth(task: EpisodeTask) -> OccupancyGrid2D:
-    """The truth grid of a task's world (for plots), from an env built in this process."""
+    """The truth grid of a task's world (for plots), from an env built in this process.
+
+    A scenario on its own world (a BARN suite's) gets that world's truth.
+    """
+    own = getattr(task.suite.scenario(task.scenario_id), "world", "")
+    if own:
+        from corobot_env.worlds import load_world
+
+        own_truth: OccupancyGrid2D = load_world(own).truth
+        return own_truth
     env = _env_for(task)
     truth: OccupancyGrid2D = env.unwrapped.world.truth
     return truth
