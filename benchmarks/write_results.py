@@ -79,6 +79,8 @@ def bench_table(folder: Path) -> str:
         ("mean_abs_accel_mean", "mean abs accel m/s²"), ("plan_ms_mean_mean", "act ms mean"),
         ("plan_ms_p95_mean", "act ms p95"),
     ]  # fmt: skip
+    if len({r.get("suite") for r in rows}) > 1:  # a corpus run: a row per world suite + overall
+        cols.insert(0, ("suite", "suite"))
     head = "| " + " | ".join(t for _, t in cols) + " |"
     sep = "| " + " | ".join("---" for _ in cols) + " |"
     body = []
@@ -87,7 +89,8 @@ def bench_table(folder: Path) -> str:
         for key, _ in cols:
             v = r.get(key, "")
             try:
-                cells.append(f"{float(v):.3f}" if key not in ("policy", "episodes") else v)
+                text = key in ("policy", "episodes", "suite")
+                cells.append(v if text else f"{float(v):.3f}")
             except ValueError:
                 cells.append(v)
         body.append("| " + " | ".join(cells) + " |")
