@@ -100,11 +100,16 @@ def test_suites_of_a_foreign_log_load_from_any_directory(
     foreign.parent.mkdir()
     shutil.copy(shipped_log_path("seattle"), foreign)
     out = tmp_path / "suites"
-    written = ws.world_suites(str(foreign), out, n_easy=3, n_hard=40, seed=1)
+    written = ws.world_suites(str(foreign), out, n_easy=3, n_hard=2, seed=1)
     easy_path, easy = written[0]
     hard_path, hard = written[1]
     assert easy_path == out / "lab-easy.json" and len(easy.scenarios) == 3
-    assert hard_path == out / "lab-hard.json" and 0 < len(hard.scenarios) < 40  # fewer: kept
+    assert hard_path == out / "lab-hard.json" and len(hard.scenarios) == 2
+    # fewer found than asked (here: the draws run out) keeps those found
+    monkeypatch.setattr(ws, "DRAWS_PER_SCENARIO", 0.25)
+    few = ws.find_scenarios(load_world(str(foreign)), np.random.default_rng(2), "hard", 400)
+    assert 0 < len(few.scenarios) < 400 and few.draws <= 100
+    assert sum(s.split == "test" for s in few.scenarios) == max(1, len(few.scenarios) // 4)
     data = json.loads(easy_path.read_text())
     assert data["world"] == "../logs/lab.log.gz"
     monkeypatch.chdir(tmp_path.parent)
