@@ -210,12 +210,18 @@ def test_sb3_load_without_sb3_names_the_rl_extra(monkeypatch):
 
 
 @pytest.mark.slow
-def test_sb3_policy_loads_a_real_saved_model(tmp_path):
-    """Round trip through stable-baselines3: save a PPO + VecNormalize, load, act."""
+def test_sb3_policy_refuses_a_plain_sb3_save_with_pickled_statistics(tmp_path):
+    """A PPO + VecNormalize saved by SB3 itself (no sidecar, pickled statistics) is not loaded.
+
+    Loading such files would unpickle them; the package's own checkpoints (zip + JSON sidecar
+    + ``.vecnormalize.npz``) round-trip in ``tests/baselines/rl/test_train.py``.
+    """
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from corobot_env.baselines.rl.errors import RLError
 
     class Tiny(gym.Env):
         observation_space = gym.spaces.Dict(
@@ -240,12 +246,7 @@ def test_sb3_policy_loads_a_real_saved_model(tmp_path):
     model = PPO("MultiInputPolicy", venv, n_steps=8, batch_size=8, device="cpu", seed=0)
     model.save(tmp_path / "ppo.zip")
     venv.save(str(tmp_path / "vecnorm.pkl"))
-    policy = SB3Policy.load(str(tmp_path / "ppo.zip"), "PPO", str(tmp_path / "vecnorm.pkl"))
-    policy.reset()
-    obs = obs_at((0, 0, 0), (5, 0))
-    action = policy.act(obs)
-    assert action.dtype == np.float32 and action.shape == (2,) and np.all(np.abs(action) <= 1)
-    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
-    np.testing.assert_allclose(action, np.clip(expected, -1, 1), rtol=1e-6)
-    with pytest.raises(BaselineError, match="no algorithm"):
-        SB3Policy.load(str(tmp_path / "ppo.zip"), "NOPE")
+    with pytest.raises(BaselineError, match="not the checkpoint's own"):
+        SB3Policy.load(str(tmp_path / "ppo.zip"), "PPO", str(tmp_path / "vecnorm.pkl"))
+    with pytest.raises(RLError, match=str(tmp_path)):
+        SB3Policy.load(str(tmp_path / "ppo.zip"), "PPO")  # no sidecar: nothing says what it is

@@ -44,6 +44,12 @@ class SB3Policy:
         ``vecnormalize_path`` is accepted for compatibility and must be the checkpoint's own
         statistics file. Needs the ``rl`` extra.
         """
+        try:
+            import stable_baselines3  # noqa: F401  (the rl extra)
+        except ImportError as exc:
+            raise BaselineError(
+                "SB3Policy.load needs stable-baselines3: pip install 'corobot-env[rl]'"
+            ) from exc
         own = checkpoints.vecnormalize_path(checkpoints.stem_of(path))
         if vecnormalize_path is not None and Path(vecnormalize_path) != own:
             raise BaselineError(
