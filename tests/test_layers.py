@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -10,10 +12,16 @@ from import_rules import check
 import corobot_env
 
 PACKAGE = Path(corobot_env.__file__).resolve().parent
+HERE = Path(__file__).resolve().parent
 
 
 def test_the_package_imports_only_down_the_data_flow_without_cycles() -> None:
-    assert check(PACKAGE) == []
+    # In a fresh interpreter: CPython 3.11's ast.parse can fail with "AST constructor recursion
+    # depth mismatch" in a process whose earlier tests left its recursion counter off.
+    code = f"import sys; sys.path.insert(0, {str(HERE)!r}); from import_rules import check; "
+    code += f"print(chr(10).join(check(__import__('pathlib').Path({str(PACKAGE)!r}))))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", out.stdout
 
 
 def _package(root: Path, files: dict[str, str]) -> Path:
