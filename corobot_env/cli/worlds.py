@@ -9,6 +9,7 @@ Sub-actions::
     corobot worlds suites --world freiburg-campus --out corobot_env/worlds/suites/ \
         --only campus-easy campus-hard thesis        # the campus's own suites
     corobot worlds check campus-easy                # validate a suite against its world
+    corobot worlds suites --barn DIR --out barn-mine.json   # a suite over BARN world files
 """
 
 from __future__ import annotations
@@ -55,6 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     s.add_argument(
         "--corpus", action="store_true", help="also (re)write corpus-easy/-hard.json in --out"
     )
+    s.add_argument(
+        "--barn", metavar="DIR", default=None,
+        help="instead: a suite over the BARN world files in DIR (world_N.world[.gz] with "
+        "path_N.npy beside, in path_files/ or ../path_files/); 'shipped' = the package's",
+    )  # fmt: skip
+    s.add_argument("--name", default=None, help="suite name for --barn (default: from DIR)")
     k = sub.add_parser("check", help="validate a suite and re-prove its scenarios")
     k.add_argument("suite", help="shipped suite name or path")
 
@@ -144,6 +151,8 @@ def _crop(args: argparse.Namespace) -> int:
 
 
 def _suites(args: argparse.Namespace) -> int:
+    if args.barn is not None:
+        return _barn_suite(args)
     if args.only is not None:
         from corobot_env.worlds.generate import generate_suites
 
@@ -167,6 +176,29 @@ def _suites(args: argparse.Namespace) -> int:
     if args.corpus:
         for path in write_corpus_suites(args.out):
             print(f"wrote {path}")
+    return 0
+
+
+def _barn_suite(args: argparse.Namespace) -> int:
+    """``--barn DIR``: one scenario per BARN world file, under the challenge's rules."""
+    from corobot_env.worlds import barn
+    from corobot_env.worlds.scenarios import parse_suite
+
+    t0 = time.perf_counter()
+    if args.barn == "shipped":
+        name = args.name or "barn"
+        sources = [barn.shipped_source(n) for n in barn.shipped_barn_names()]
+    else:
+        name = args.name or f"barn-{Path(args.barn).resolve().name}"
+        sources = barn.folder_sources(args.barn)
+    data = barn.make_suite(sources, name)
+    out = Path(args.out)
+    path = out if out.suffix == ".json" else out / f"{name}.json"
+    suite = parse_suite(data, name=path.stem, where=str(path))
+    suite.save(path)
+    n_train, n_test = len(suite.split("train")), len(suite.split("test"))
+    took = time.perf_counter() - t0
+    print(f"wrote {path}: {n_train} train + {n_test} test scenarios ({took:.1f} s)")
     return 0
 
 

@@ -27,6 +27,11 @@ CONTROL_PERIOD_S = 0.1
 MAX_EPISODE_STEPS = 1500
 
 
+#: Footprint (length m, width m) per robot profile (``corobot_env.envs.robots``): the Jackal's is
+#: Clearpath's published outer size, 0.508 m × 0.430 m.
+ROBOT_FOOTPRINTS = {"corobot": (LENGTH_M, WIDTH_M), "jackal": (0.508, 0.430)}
+
+
 def footprint_radius_m(length_m: float = LENGTH_M, width_m: float = WIDTH_M) -> float:
     """Radius of the circle about the CM that contains the footprint rectangle, m."""
     return 0.5 * math.hypot(length_m, width_m)

@@ -35,15 +35,28 @@ from corobot_env.worlds.grid import OccupancyGrid2D
 
 
 class BeamGeometry(Protocol):
-    """What the cast reads of :class:`corobot_env.envs.lidar.LidarParams` (m, rad)."""
+    """What the cast reads of :class:`corobot_env.envs.lidar.LidarParams` (m, rad; read-only)."""
 
-    n_beams: int
-    mount_x_m: float
-    mount_y_m: float
-    mount_yaw_rad: float
-    angle_min_rad: float
-    angle_increment_rad: float
-    range_max_m: float
+    @property
+    def n_beams(self) -> int: ...
+
+    @property
+    def mount_x_m(self) -> float: ...
+
+    @property
+    def mount_y_m(self) -> float: ...
+
+    @property
+    def mount_yaw_rad(self) -> float: ...
+
+    @property
+    def angle_min_rad(self) -> float: ...
+
+    @property
+    def angle_increment_rad(self) -> float: ...
+
+    @property
+    def range_max_m(self) -> float: ...
 
 
 try:  # numba is optional: without it the marching numpy caster is used (lidar.py)

@@ -13,11 +13,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from corobot_env.evaluation.episode import SAFETY_DISTANCE_M, EpisodeResult, run_episode
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import Progress, execute
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.grid import OccupancyGrid2D
+    from corobot_env.worlds.scenarios import Suite
+
 
 ENV_ID = "Corobot-RHC-v0"
 EnvFactory = Callable[..., Any]
@@ -48,7 +53,7 @@ class EpisodeTask:
         safety_distance_m: threshold of ``unsafe_time_frac``, m.
     """
 
-    suite: Any
+    suite: Suite
     scenario_id: str
     policy: str
     seed: int
@@ -84,7 +89,7 @@ def run_task(task: EpisodeTask) -> EpisodeResult:
 
 
 def make_tasks(
-    suite: Any,
+    suite: Suite,
     policies: Sequence[str],
     seeds: int | Sequence[int],
     *,
@@ -116,7 +121,7 @@ def make_tasks(
     if not scenarios:
         raise EvaluationError(f"suite {suite.name!r} has no scenarios in split {split!r}")
     kwargs = policy_kwargs or {}
-    env_kw = tuple(sorted((env_kwargs or {}).items()))
+    env_kw = tuple(sorted({**suite_env_kwargs(suite), **(env_kwargs or {})}.items()))
     out = []
     for p in policies:
         pk = tuple(sorted(kwargs.get(p, {}).items()))
@@ -124,6 +129,11 @@ def make_tasks(
             for seed in seed_list:
                 out.append(EpisodeTask(suite, s.id, p, seed, pk, env_factory, env_kw, safety))
     return out
+
+
+def suite_env_kwargs(suite: Any) -> dict[str, Any]:
+    """The env settings a suite's rules fix (``Suite.env_kwargs``; empty for other suites)."""
+    return dict(getattr(suite, "env_kwargs", {}) or {})
 
 
 def run_bench(
@@ -139,7 +149,17 @@ def run_bench(
     return execute(run_task, list(tasks), executor=executor, **kwargs)
 
 
-def world_truth(task: EpisodeTask) -> Any:
-    """The truth grid of a task's world (for plots), from an env built in this process."""
+def world_truth(task: EpisodeTask) -> OccupancyGrid2D:
+    """The truth grid of a task's world (for plots), from an env built in this process.
+
+    A scenario on its own world (a BARN suite's) gets that world's truth.
+    """
+    own = getattr(task.suite.scenario(task.scenario_id), "world", "")
+    if own:
+        from corobot_env.worlds import load_world
+
+        own_truth: OccupancyGrid2D = load_world(own).truth
+        return own_truth
     env = _env_for(task)
-    return env.unwrapped.world.truth
+    truth: OccupancyGrid2D = env.unwrapped.world.truth
+    return truth
