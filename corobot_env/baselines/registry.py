@@ -1,4 +1,8 @@
-"""Every policy by name: ``make_policy("rhc" | "dwa" | "astar-pp" | "apf" | "ppo", **kwargs)``.
+"""Every policy by name: ``make_policy("rhc" | "rhc-thesis" | "dwa" | "astar-pp" | "apf" | "ppo")``.
+
+``rhc`` is the thesis tree search guided by a cost-to-go on the policy's map
+(:mod:`~corobot_env.baselines.rhc_guided`, the default policy); ``rhc-thesis`` is the thesis's
+own cost (straight-line distance to the goal), exactly as the thesis ran it.
 
 Each name builds its policy with no arguments (defaults from the
 :class:`~corobot_env.baselines.policy.PolicyContext` given at ``reset``); keyword arguments go
@@ -13,7 +17,7 @@ without a model it raises a :class:`~corobot_env.baselines.errors.BaselineError`
 to get one.
 
 >>> sorted(POLICIES)
-['apf', 'astar-pp', 'dwa', 'ppo', 'rhc']
+['apf', 'astar-pp', 'dwa', 'ppo', 'rhc', 'rhc-thesis']
 >>> type(make_policy("dwa")).__name__
 'DWAPolicy'
 """
@@ -31,7 +35,8 @@ from corobot_env.core.errors import CorobotError
 
 #: name → (module, class) of each constructible policy.
 POLICIES: dict[str, tuple[str, str]] = {
-    "rhc": ("corobot_env.baselines.rhc_policy", "RHCPolicy"),
+    "rhc": ("corobot_env.baselines.rhc_guided", "GuidedRHCPolicy"),
+    "rhc-thesis": ("corobot_env.baselines.rhc_policy", "RHCPolicy"),
     "dwa": ("corobot_env.baselines.dwa", "DWAPolicy"),
     "astar-pp": ("corobot_env.baselines.astar_pp", "AStarPPPolicy"),
     "apf": ("corobot_env.baselines.apf", "ApfPolicy"),

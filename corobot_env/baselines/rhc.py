@@ -18,6 +18,7 @@ True
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -28,7 +29,13 @@ import numpy.typing as npt
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import ClearanceMap, Occupancy, planar_view
 from corobot_env.baselines.rhc_params import RHCParams
-from corobot_env.baselines.rhc_tree import CandidateTree, build_tree, look_headings, path_costs
+from corobot_env.baselines.rhc_tree import (
+    CandidateTree,
+    build_tree,
+    guided_costs,
+    look_headings,
+    path_costs,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -120,6 +127,7 @@ class RHCPlanner:
         self.params = params if params is not None else RHCParams()
         self.tree: CandidateTree = build_tree(self.params)
         self._tries = 0
+        self._ctg: Callable[[FloatArray], FloatArray] | None = None
         p = self.params
         self._t = np.linspace(0.0, 1.0, int(np.ceil(p.step_m / p.densify_step_m)) + 1)
 
@@ -135,6 +143,7 @@ class RHCPlanner:
         goal: npt.ArrayLike,
         *,
         position_sigma_m: float = 0.0,
+        cost_to_go: Callable[[FloatArray], FloatArray] | None = None,
     ) -> Plan:
         """Plan from ``position`` (3,) NED m and heading (rad, clockwise from North) to ``goal``.
 
@@ -145,7 +154,11 @@ class RHCPlanner:
             heading_rad: vehicle heading, rad.
             goal: (3,) or (2,) goal B, NED m (a 2-vector gets P0's Down).
             position_sigma_m: 1-σ position uncertainty, m; adds ``k_sigma``·σ to the margin.
+            cost_to_go: N-E points (…, 2) → cost-to-go to the goal on the policy's map (m, inf
+                where cut off): paths are ranked by :func:`~.rhc_tree.guided_costs` instead of
+                the thesis's cost (None: the thesis's cost, exactly).
         """
+        self._ctg = cost_to_go
         t0 = time.perf_counter()
         p0, goal3 = _as_points(position, goal)
         if not np.isfinite(heading_rad):
@@ -235,7 +248,14 @@ class RHCPlanner:
         clearance = None
         if p.w_clearance:
             clearance = np.asarray(cmap.distance(nodes), dtype=np.float64) - margin
-        cost = path_costs(p, tree, nodes, goal, feasible, clearance)
+        if self._ctg is not None:
+            cost = guided_costs(p, tree, nodes, feasible, self._ctg, clearance)
+            finite = np.isfinite(cost)
+            feasible, cost = feasible[finite], cost[finite]
+            if feasible.size == 0:
+                return _Search(None, np.nan, 0, 0)
+        else:
+            cost = path_costs(p, tree, nodes, goal, feasible, clearance)
         rank = np.argsort(cost, kind="stable")
         order, cost = feasible[rank], cost[rank]
         seg = np.zeros(tree.n_nodes, dtype=np.int8)  # 0 unchecked, 1 free, −1 blocked

@@ -321,14 +321,14 @@ class RHCPolicy:
             rest = self.controller.waypoints[self.controller.index :]
             rest3 = np.column_stack([rest, np.full(rest.shape[0], self.context.z_ned_m)])
             sigma = self.context.position_sigma_m
-            if not self.planner.is_clear(self.map, pos, rest3, position_sigma_m=sigma):
+            if not self.planner.is_clear(self._plan_map(), pos, rest3, position_sigma_m=sigma):
                 self.stats.blocked_replans += 1
                 return True
         return False
 
     def _replan(self, pos: npt.NDArray[np.float64], psi: float, goal: npt.NDArray) -> None:
         sigma = self.context.position_sigma_m
-        plan = self.planner.plan(self.map, pos, psi, goal, position_sigma_m=sigma)
+        plan = self.planner.plan(self._plan_map(), pos, psi, goal, position_sigma_m=sigma)
         self.last_plan, self._since_plan_s = plan, 0.0
         self.plans.append(plan)
         self.stats.replans += 1
@@ -342,6 +342,10 @@ class RHCPolicy:
         self._hold = self.settings.wait_periods
         bearing = math.atan2(goal[1] - pos[1], goal[0] - pos[0])
         self._look_sign = 1.0 if float(wrap_angle(bearing - psi)) >= 0.0 else -1.0
+
+    def _plan_map(self) -> Any:
+        """The map the tree search checks against (the policy's map)."""
+        return self.map
 
     def _look_action(self) -> npt.NDArray[np.float32]:
         """Hold still on a prior map; turn on the spot (towards the goal side) when online."""

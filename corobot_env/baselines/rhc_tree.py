@@ -14,6 +14,7 @@ The tree does not depend on the pose: it is built in the frame of the incoming h
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -141,6 +142,33 @@ def path_costs(
     if params.w_length:
         k_star = np.argmin(to_goal, axis=1)
         cost = cost + params.w_length * ((k_star + 1) * tree.step_m + to_goal.min(axis=1))
+    if params.w_heading:
+        cost = cost + params.w_heading * tree.turn_rad[which]
+    if params.w_clearance and clearance is not None:
+        short = np.maximum(0.0, params.clearance_soft_m - clearance[tree.paths[which]])
+        cost = cost + params.w_clearance * (short**2).sum(axis=1)
+    return np.asarray(cost)
+
+
+def guided_costs(
+    params: RHCParams,
+    tree: CandidateTree,
+    nodes: FloatArray,
+    which: IntArray,
+    cost_to_go: Callable[[FloatArray], FloatArray],
+    clearance: FloatArray | None,
+) -> FloatArray:
+    """Guided cost of the paths ``which``: the travel to the goal *through the map*, m.
+
+    ``J = min_k ((k + 1)·d + ctg(P_k)) + w_heading·Σ|Δψ| + w_clearance·Σ shortfall²``, with
+    ``ctg`` the cost-to-go on the policy's map (N-E points (…, 2) → m, inf where cut off): the
+    thesis's length term with the straight line to B replaced by the way round the obstacles.
+    A path none of whose points reaches the goal's component costs inf.
+    """
+    pts = nodes[tree.paths[which]][..., :2]  # (k, L, 2)
+    ctg = np.asarray(cost_to_go(pts), dtype=np.float64)
+    along = (np.arange(pts.shape[1]) + 1.0) * tree.step_m
+    cost = (ctg + along[None, :]).min(axis=1)
     if params.w_heading:
         cost = cost + params.w_heading * tree.turn_rad[which]
     if params.w_clearance and clearance is not None:

@@ -80,6 +80,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--panels", default="0.25,0.5,0.75,1", help="fractions of the run shown as snapshots")
     add("--no-animation", action="store_true", help="skip closed_loop.gif")
     add("--quiet", action="store_true", help="no progress bar")
+    add(
+        "--planner", choices=("rhc-thesis", "rhc"), default="rhc-thesis",
+        help="rhc-thesis: the thesis's cost, the reproduction (default); rhc: the tree guided "
+        "by the cost-to-go on the policy's map",
+    )  # fmt: skip
 
 
 def _config(args: argparse.Namespace) -> object:
@@ -106,6 +111,7 @@ def _config(args: argparse.Namespace) -> object:
         panels=panels,
         animation=not args.no_animation,
         progress=not args.quiet,
+        planner=args.planner,
     )
 
 

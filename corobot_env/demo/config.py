@@ -33,6 +33,8 @@ MAP_ACCESS = ("prior", "online")
 PRIOR_MAPS = ("points", "terrain")
 LOCALIZE = ("scan", "none")
 ONLINE_MAPS = ("points", "terrain")
+#: ``--planner``: the thesis's own cost (the reproduction) or the guided tree.
+PLANNERS = ("rhc-thesis", "rhc")
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,9 @@ class DemoConfig:
         animation: also write ``closed_loop.gif`` (needs pillow, matplotlib's dependency).
         animation_frames: frames of the animation.
         progress: show a progress bar (tqdm).
+        planner: ``"rhc-thesis"`` (the thesis's own cost, the reproduction) or ``"rhc"`` (the
+            tree guided by the cost-to-go on the policy's map, :mod:`~corobot_env.baselines.
+            rhc_guided`).
     """
 
     suite: str = "thesis"
@@ -85,6 +90,7 @@ class DemoConfig:
     animation: bool = True
     animation_frames: int = 60
     progress: bool = True
+    planner: str = "rhc-thesis"
 
     def __post_init__(self) -> None:
         for check in (_check_choices, _check_numbers, _check_pair):
@@ -121,6 +127,8 @@ def _check_choices(c: DemoConfig) -> str:
         return f"localize={c.localize!r} must be one of {LOCALIZE}"
     if c.online_map not in ONLINE_MAPS:
         return f"online_map={c.online_map!r} must be one of {ONLINE_MAPS}"
+    if c.planner not in PLANNERS:
+        return f"planner={c.planner!r} must be one of {PLANNERS}"
     if not isinstance(c.seed, int) or isinstance(c.seed, bool) or c.seed < 0:
         return f"seed={c.seed!r} must be an integer ≥ 0"
     if not isinstance(c.max_steps, int) or not 1 <= c.max_steps <= 1_000_000:

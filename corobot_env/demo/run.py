@@ -134,13 +134,13 @@ def run_demo(config: DemoConfig, out_dir: str | Path | None = None) -> DemoResul
     env = _make(setup, config)
     scenario = setup.scenario if setup.scenario is not None else world_scenario(env, config)
     ctx = demo_context(env, scenario, config, setup.map_access)
-    policy = RHCPolicy(config.rhc_params(), settings=config.policy_settings())
+    policy = _policy(config)
     bar = _progress(config)
     tracer = TracingPolicy(policy, on_step=lambda _: bar.update(1))
     try:
         result = run_episode(
             env, tracer, scenario, config.seed, map_access=setup.map_access,
-            policy_name="rhc", suite=getattr(setup.suite, "name", ""), context=ctx,
+            policy_name=config.planner, suite=getattr(setup.suite, "name", ""), context=ctx,
         )  # fmt: skip
     finally:
         bar.close()
@@ -153,6 +153,15 @@ def run_demo(config: DemoConfig, out_dir: str | Path | None = None) -> DemoResul
     files = write_outputs(summary, trace, env, config, out_dir) if out_dir is not None else []
     env.close()
     return DemoResult(summary, trace, files)
+
+
+def _policy(config: DemoConfig) -> RHCPolicy:
+    """``rhc-thesis``: the thesis's RHC; ``rhc``: the same tree guided by the cost-to-go."""
+    if config.planner == "rhc":
+        from corobot_env.baselines.rhc_guided import GuidedRHCPolicy
+
+        return GuidedRHCPolicy(config.rhc_params(), settings=config.policy_settings())
+    return RHCPolicy(config.rhc_params(), settings=config.policy_settings())
 
 
 def _make(setup: Setup, config: DemoConfig) -> Any:

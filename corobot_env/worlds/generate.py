@@ -8,10 +8,13 @@ shared ones (:mod:`corobot_env.core.margins`), recorded in each suite:
   scenario is proved on the world's truth inflated by it inside observed free space: start and
   goal are traversable and ``shortest_m`` is the 8-connected grid shortest path
   (:func:`.search.windowed_shortest_path`, exact for the whole grid).
-- ``prior_margin_m`` = the same + :data:`.prior_reach.PRIOR_SLACK_M` (grid discretisation).
-  For suites with ``map_access="prior"`` every scenario is also reachable on the prior map
-  (:class:`.prior_reach.PriorGrid`) with every centre at least that far from the prior's
-  surface, so a planner that keeps d_s + footprint from the prior map can reach it.
+- ``prior_margin_m`` = the same margin, read on the prior map under the one traversability
+  rule every map-based policy plans with (:mod:`corobot_env.terrain.traversable`: centres
+  ``inflation_m`` from the prior's surface and :data:`UNKNOWN_CLEARANCE_M` from its
+  never-observed space, ray gaps closed as the truth closes them).
+- Every scenario carries a **witness**: a polyline start → goal through cells traversable on
+  the truth at ``inflation_m`` and (``map_access="prior"``) on the prior map under that rule
+  (:func:`find_witness`); :func:`verify_suite` (``corobot worlds check``) re-proves it.
 
 - ``campus-easy``: straight distance 5–15 m, shortest/straight ≤ 1.3 on the truth and (prior
   suites) on the prior map at ``prior_margin_m``.
@@ -29,7 +32,7 @@ shared ones (:mod:`corobot_env.core.margins`), recorded in each suite:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,10 +40,15 @@ from typing import Any
 import numpy as np
 
 from corobot_env.core.margins import SAFETY_DISTANCE_M
+from corobot_env.terrain.traversable import (
+    Traversability,
+    TraversableGrid,
+    simplify_polyline,
+    witness_violations,
+)
 from corobot_env.worlds import search
 from corobot_env.worlds.errors import WorldError
 from corobot_env.worlds.passages import NARROW_GAP_M, narrowest_gap_m
-from corobot_env.worlds.prior_reach import PRIOR_SLACK_M, PriorGrid
 from corobot_env.worlds.sampling import cell_centre, random_traversable_cell
 from corobot_env.worlds.scenarios import Scenario, Suite, required_margin_m
 from corobot_env.worlds.world import World
@@ -57,11 +65,15 @@ MAX_DRAWS = 20_000
 
 @dataclass(frozen=True)
 class Proof:
-    """A proved pair: grid shortest path (m), its cells (K, 2) and its smallest clearance (m)."""
+    """A proved pair: grid shortest path (m), its cells (K, 2), least clearance (m), witness.
+
+    ``witness`` is the polyline (K, 2) N-E m of :func:`find_witness` (None until given).
+    """
 
     shortest_m: float
     cells: np.ndarray
     min_clearance_m: float
+    witness: np.ndarray | None = None
 
 
 #: A hard scenario's shortest path must take at most this share of the episode time limit at
@@ -91,8 +103,108 @@ def inflation_m() -> float:
 
 
 def prior_margin_m() -> float:
-    """:func:`inflation_m` + the prior grid's discretisation slack, m, from the prior surface."""
-    return round(inflation_m() + PRIOR_SLACK_M, 4)
+    """The policies' margin from the prior map's surface, m: :func:`inflation_m` (0.4086)."""
+    return inflation_m()
+
+
+#: A traversable centre keeps this from never-observed space, m (the map-based policies' rule).
+UNKNOWN_CLEARANCE_M = 0.1
+
+
+def policy_rule(margin_m: float | None = None) -> Traversability:
+    """The rule the map-based policies plan with (see :mod:`corobot_env.terrain.traversable`).
+
+    Centres ``margin_m`` (default :func:`prior_margin_m`) from the surface and
+    :data:`UNKNOWN_CLEARANCE_M` from never-observed space.
+    """
+    margin = prior_margin_m() if margin_m is None else margin_m
+    return Traversability(margin_m=margin, unknown_clearance_m=UNKNOWN_CLEARANCE_M)
+
+
+def truth_grid(world: World, inflation: float | None = None) -> TraversableGrid:
+    """The world's truth under the rule at ``inflation`` (default :func:`inflation_m`), memoised.
+
+    On the truth's own lattice: a cell is traversable when its centre is ``inflation`` from
+    every occupied or unobserved cell centre (:meth:`World.traversable`).
+    """
+    infl = inflation_m() if inflation is None else inflation
+    key = f"truth_grid:{infl!r}"
+    if key not in world._memo:
+        clear = np.sqrt(world.clearance_sq.astype(np.float32)) * np.float32(world.resolution_m)
+        rule = Traversability(infl, 0.0, 0.0, unknown_is_obstacle=False)
+        grid = TraversableGrid.from_arrays(
+            world.truth.origin_ne, world.resolution_m, clear, world.free, rule
+        )
+        grid._memo["trav"] = world.traversable(infl)  # the same cells, exact in cells²
+        world._memo[key] = grid
+    out: TraversableGrid = world._memo[key]
+    return out
+
+
+def prior_grid(world: World, rule: Traversability | None = None) -> TraversableGrid:
+    """The prior map over the whole world under ``rule`` (default :func:`policy_rule`), memoised."""
+    rule = rule or policy_rule()
+    key = f"prior_tgrid:{rule!r}"
+    if key not in world._memo:
+        (n0, n1), (e0, e1) = world.truth.extent_ne
+        world._memo[key] = TraversableGrid.of_map(world.prior(), (n0, e0), (n1, e1), rule)
+    out: TraversableGrid = world._memo[key]
+    return out
+
+
+def joint_grid(world: World) -> TraversableGrid:
+    """Prior lattice cells traversable on the prior (policy rule) *and* on the truth, memoised.
+
+    A prior cell counts when its prior centre passes and the truth passes at the centres of its
+    four quarters (the truth cells it holds when the truth's cells are half as large).
+    """
+    key = "joint_grid"
+    if key not in world._memo:
+        prior, truth = prior_grid(world), truth_grid(world)
+        q = 0.25 * prior.resolution_m
+        centres = prior.centre(np.moveaxis(np.indices(prior.shape), 0, -1))
+        ok = prior.traversable.copy()
+        for dn in (-q, q):
+            for de in (-q, q):
+                ok &= truth.is_traversable(centres + np.array([dn, de]))
+        joint = TraversableGrid.from_arrays(
+            prior.origin_ne, prior.resolution_m, prior.clearance_m, prior.known, prior.rule
+        )
+        joint._memo["trav"] = ok
+        world._memo[key] = joint
+    out: TraversableGrid = world._memo[key]
+    return out
+
+
+def witness_grids(world: World, map_access: str) -> list[TraversableGrid]:
+    """The grids a witness must hold on: the truth, and the prior for ``map_access="prior"``."""
+    return [truth_grid(world), prior_grid(world)] if map_access == "prior" else [truth_grid(world)]
+
+
+def find_witness(
+    world: World, start_ne: Any, goal_ne: Any, map_access: str = "prior"
+) -> tuple[np.ndarray, float] | None:
+    """A witness polyline (K, 2) N-E m start → goal and its grid length (m), or None.
+
+    The shortest 8-connected path on :func:`joint_grid` (prior suites) or the truth (online
+    suites), shortened by line of sight, and proved on every grid of :func:`witness_grids`.
+    """
+    grid = joint_grid(world) if map_access == "prior" else truth_grid(world)
+    a, b = np.asarray(start_ne, np.float64)[:2], np.asarray(goal_ne, np.float64)[:2]
+    s, g = grid.cell(a), grid.cell(b)
+    trav = grid.traversable
+    if not (grid.inside(s) and grid.inside(g) and trav[tuple(s)] and trav[tuple(g)]):
+        return None
+    length, cells = search.windowed_shortest_path(
+        trav, (int(s[0]), int(s[1])), (int(g[0]), int(g[1])), grid.resolution_m
+    )
+    if not math.isfinite(length):
+        return None
+    pts = np.vstack([a, grid.centre(cells[1:-1]), b]) if len(cells) > 2 else np.vstack([a, b])
+    poly = simplify_polyline(grid, np.round(pts, 4))  # the file's 4 decimals, checked as stored
+    if any(witness_violations(gr, poly).shape[0] for gr in witness_grids(world, map_access)):
+        return None
+    return poly, float(length)
 
 
 def prove(world: World, inflation: float, start_ne: Any, goal_ne: Any) -> Proof | None:
@@ -139,23 +251,23 @@ def _scenario(
         goal=(round(float(goal[0]), 4), round(float(goal[1]), 4)),
         shortest_m=round(proof.shortest_m, 4),
         difficulty=round(max(proof.shortest_m / straight, 1.0), 4),
+        witness=()
+        if proof.witness is None
+        else tuple((float(p[0]), float(p[1])) for p in proof.witness),
     )
-
-
-def prior_reachable(world: World, start_ne: Any, goal_ne: Any) -> bool:
-    """True when the pair is connected on the prior map at :func:`prior_margin_m`."""
-    return PriorGrid.of(world).connected(start_ne, goal_ne, prior_margin_m())
 
 
 def _classify(
     world: World, kind: str, start: np.ndarray, goal: np.ndarray, map_access: str
 ) -> tuple[Proof, bool] | None:
-    """The pair's proof and whether it passes a narrow passage; None if it breaks the rules."""
-    if map_access == "prior" and not prior_reachable(world, start, goal):
+    """The pair's proof (with its witness) and whether it passes a narrow passage, or None."""
+    found = find_witness(world, start, goal, map_access)
+    if found is None:
         return None
     proof = prove(world, inflation_m(), start, goal)
     if proof is None:
         return None
+    proof = Proof(proof.shortest_m, proof.cells, proof.min_clearance_m, found[0])
     straight = float(np.hypot(*(goal - start)))
     if (kind == "easy") != (proof.shortest_m / straight <= EASY_MAX_RATIO):
         return None
@@ -163,10 +275,8 @@ def _classify(
         if proof.shortest_m > hard_max_shortest_m():
             return None
         return proof, narrowest_gap_m(world, proof.cells, start, goal) < NARROW_GAP_M
-    if map_access == "prior":  # easy on the map the planners get, too
-        prior = PriorGrid.of(world).shortest_m(start, goal, prior_margin_m())
-        if prior / straight > EASY_MAX_RATIO:
-            return None
+    if found[1] / straight > EASY_MAX_RATIO:  # easy on the map the planners get, too
+        return None
     return proof, False
 
 
@@ -179,32 +289,57 @@ def campus_scenarios(
     *,
     map_access: str = "prior",
     narrow_ids: list[str] | None = None,
+    keep: Sequence[Scenario] = (),
 ) -> list[Scenario]:
     """``easy`` or ``hard`` scenarios (see the module docstring), drawn from ``rng``.
 
     With ``map_access="prior"`` every pair is also reachable on the prior map (and an easy one
     is easy there too). The ids of hard scenarios that pass a narrow passage are appended to
-    ``narrow_ids`` when given; at least half of them do.
+    ``narrow_ids`` when given; at least half of them do. ``keep``: scenarios of an earlier
+    suite (ids ``KIND-SPLIT-NNN``) kept in their slot, with a new witness, when they still
+    pass every rule; the other slots get new draws.
     """
     distance = (5.0, 15.0) if kind == "easy" else (5.0, 25.0)
-    out: list[Scenario] = []
-    narrow: list[str] = []
     n = n_train + n_test
+    slots: list[Scenario | None] = [None] * n
+    is_narrow = [False] * n
+    for old in keep:
+        k = _slot(old.id, kind, n_train, n)
+        start, goal = np.asarray(old.start[:2]), np.asarray(old.goal)
+        got = None if k is None else _classify(world, kind, start, goal, map_access)
+        if k is not None and got is not None:
+            slots[k] = _scenario(old.id, old.split, start, old.start[2], goal, got[0])
+            is_narrow[k] = got[1]
     max_wide = n - (n + 1) // 2 if kind == "hard" else n
-    for start, goal in _draw_pairs(world, inflation_m(), rng, distance):
+    pairs = _draw_pairs(world, inflation_m(), rng, distance)
+    while None in slots:
+        pair = next(pairs, None)
+        if pair is None:
+            found = n - slots.count(None)
+            raise WorldError(f"world {world.meta.name}: found only {found} {kind} scenarios")
+        start, goal = pair
         got = _classify(world, kind, start, goal, map_access)
-        if got is None or (not got[1] and len(out) - len(narrow) >= max_wide):
+        if got is None or (not got[1] and sum(1 for x in slots if x) - sum(is_narrow) >= max_wide):
             continue
-        k = len(out)
+        k = slots.index(None)
         split = "train" if k < n_train else "test"
         yaw = float(rng.uniform(-math.pi, math.pi))
-        out.append(_scenario(f"{kind}-{split}-{k:03d}", split, start, yaw, goal, got[0]))
-        narrow += [out[-1].id] if got[1] else []
-        if len(out) == n:
-            if narrow_ids is not None:
-                narrow_ids.extend(narrow)
-            return out
-    raise WorldError(f"world {world.meta.name}: found only {len(out)} {kind} scenarios")
+        slots[k] = _scenario(f"{kind}-{split}-{k:03d}", split, start, yaw, goal, got[0])
+        is_narrow[k] = got[1]
+    out = [x for x in slots if x is not None]
+    if narrow_ids is not None:
+        narrow_ids.extend(x.id for x, nar in zip(out, is_narrow, strict=True) if nar)
+    return out
+
+
+def _slot(sid: str, kind: str, n_train: int, n: int) -> int | None:
+    """The slot of an id ``KIND-SPLIT-NNN`` (None when it is not one of this suite's)."""
+    parts = sid.split("-")
+    if len(parts) != 3 or parts[0] != kind or not parts[2].isdigit():
+        return None
+    k = int(parts[2])
+    split = "train" if k < n_train else "test"
+    return k if k < n and parts[1] == split else None
 
 
 def thesis_scenarios(world: World, n_train: int, spacing_m: float = 5.0) -> list[Scenario]:
@@ -233,11 +368,15 @@ def thesis_scenarios(world: World, n_train: int, spacing_m: float = 5.0) -> list
             np.hypot(*(a - s.start[:2])) < spacing_m for s in out
         ):
             continue
-        if search.segment_is_clear(trav, ia + 0.5, ib + 0.5) or not prior_reachable(world, a, b):
+        if search.segment_is_clear(trav, ia + 0.5, ib + 0.5):
             continue
-        proof = prove(world, inflation, a, b)
-        if proof is None or proof.shortest_m < THESIS_MIN_RATIO * float(np.hypot(*offset)):
+        found = find_witness(world, a, b)
+        proof = prove(world, inflation, a, b) if found is not None else None
+        if found is None or proof is None:
             continue
+        if proof.shortest_m < THESIS_MIN_RATIO * float(np.hypot(*offset)):
+            continue
+        proof = Proof(proof.shortest_m, proof.cells, proof.min_clearance_m, found[0])
         yaw = math.atan2(offset[1], offset[0])  # facing B, as the thesis's vehicle does
         split = "test" if not out else "train"
         sid = "thesis-A-B" if not out else f"thesis-train-{len(out):03d}"
@@ -271,10 +410,21 @@ def make_suite(
 
 
 def generate_suites(
-    world_name: str, seed: int, out_dir: str | Path, only: list[str] | None = None
+    world_name: str,
+    seed: int,
+    out_dir: str | Path,
+    only: list[str] | None = None,
+    *,
+    keep: bool = False,
 ) -> list[tuple[Path, Suite]]:
-    """Generate, save and return the three suites of ``world_name`` from ``seed``."""
+    """Generate, save and return the three suites of ``world_name`` from ``seed``.
+
+    With ``keep``, a suite file already in ``out_dir`` keeps every scenario (id, start, yaw,
+    goal) that still passes the rules, with a new witness; only the others are drawn again
+    (the thesis suite is regenerated in full: its candidates are deterministic).
+    """
     from corobot_env.worlds.load import load_world
+    from corobot_env.worlds.scenarios import load_suite
 
     world = load_world(world_name)
     cmd = f"corobot worlds suites --world {world_name} --seed {seed} --out {out_dir}"
@@ -289,14 +439,17 @@ def generate_suites(
             "command": cmd,
             "seed": seed,
             "safety_distance_m": SAFETY_DISTANCE_M,
-            "prior_slack_m": PRIOR_SLACK_M,
+            "unknown_clearance_m": UNKNOWN_CLEARANCE_M,
         }
         if name == "thesis":
             scen = thesis_scenarios(world, n_train=8)
             extra = {"generator": gen, "notes": THESIS_NOTES}
         elif name in ("campus-easy", "campus-hard"):
             narrow: list[str] = []
-            scen = campus_scenarios(world, rng, name.split("-")[1], 30, 10, narrow_ids=narrow)
+            old = Path(out_dir) / f"{name}.json"
+            kept = load_suite(old).scenarios if keep and old.is_file() else ()
+            kind = name.split("-")[1]
+            scen = campus_scenarios(world, rng, kind, 30, 10, narrow_ids=narrow, keep=kept)
             if name == "campus-hard":
                 gen["narrow_passage"] = {"gap_below_m": NARROW_GAP_M, "ids": narrow}
                 gen["max_shortest_m"] = hard_max_shortest_m()
@@ -313,26 +466,55 @@ THESIS_NOTES = (
     "origin of its own log; on this campus B = origin + (-10, -10) lies on the fence line west "
     "of the start, so A is the lattice point (0.5 m) nearest the NED origin (the first pose of "
     "the Freiburg log) whose B is traversable, reachable, and whose straight segment A-B "
-    "crosses the inflated truth with a detour of at least 3 %, and that is reachable on the prior "
-    "map at prior_margin_m. Train scenarios: further such A, "
+    "crosses the inflated truth with a detour of at least 3 %, and that has a witness on the prior "
+    "map at prior_margin_m (the policies' rule). Train scenarios: further such A, "
     "at least 5 m apart."
 )
 
 
 def verify_suite(suite: Suite, world: World | None = None) -> dict[str, Any]:
-    """Re-prove every scenario: reachability, ``shortest_m`` (±1 mm) and the suite's rules."""
+    """Re-prove every scenario: its witness, ``shortest_m`` (±1 mm) on the truth, the rules.
+
+    A scenario holds when it has a witness from its start to its goal that runs through
+    traversable cells on every grid of :func:`witness_grids` (the truth at the suite's
+    ``inflation_m``; the prior map under :func:`policy_rule` at its ``prior_margin_m`` for
+    ``map_access="prior"``) and its truth shortest path is still ``shortest_m``. The report
+    names every scenario that does not hold, with the reason (``failed``).
+    """
     from corobot_env.worlds.load import load_world
 
     world = world or load_world(suite.world)
-    margin = suite.prior_margin_m
+    grids = [truth_grid(world, suite.inflation_m)]
+    if suite.map_access == "prior":
+        grids.append(prior_grid(world, policy_rule(suite.prior_margin_m)))
     rows = []
     for s in suite.scenarios:
+        row: dict[str, Any] = {"id": s.id, "proved": True, "shortest_m": s.shortest_m}
+        reasons = _witness_problems(s, grids)
         proof = prove(world, suite.inflation_m, s.start[:2], s.goal)
-        ok = proof is not None and abs(proof.shortest_m - s.shortest_m) <= 1e-3
-        row: dict[str, Any] = {"id": s.id, "proved": bool(ok), "shortest_m": s.shortest_m}
-        if margin is not None:
-            prior_ok = PriorGrid.of(world).connected(s.start[:2], s.goal, margin)
-            row["prior_reachable"] = prior_ok
-            row["proved"] = row["proved"] and prior_ok
+        if proof is None:
+            reasons.append("start and goal not connected on the truth")
+        elif abs(proof.shortest_m - s.shortest_m) > 1e-3:
+            reasons.append(f"truth shortest path is {proof.shortest_m:.4f} m, not {s.shortest_m}")
+        if reasons:
+            row.update(proved=False, reason="; ".join(reasons))
         rows.append(row)
-    return {"suite": suite.name, "all_proved": all(r["proved"] for r in rows), "scenarios": rows}
+    failed = [r["id"] for r in rows if not r["proved"]]
+    return {"suite": suite.name, "all_proved": not failed, "failed": failed, "scenarios": rows}
+
+
+def _witness_problems(s: Scenario, grids: list[TraversableGrid]) -> list[str]:
+    """Why a scenario's witness does not prove it (empty when it does)."""
+    if not s.witness:
+        return ["no witness"]
+    w = np.asarray(s.witness, dtype=np.float64)
+    out = []
+    if np.hypot(*(w[0] - s.start[:2])) > 1e-3 or np.hypot(*(w[-1] - np.asarray(s.goal))) > 1e-3:
+        out.append("witness does not run from the start to the goal")
+    names = ["truth", "prior map"]
+    for name, grid in zip(names, grids, strict=False):
+        bad = witness_violations(grid, w)
+        if bad.shape[0]:
+            n, e = bad[0]
+            out.append(f"witness leaves the {name}'s traversable cells at N {n:.2f} E {e:.2f} m")
+    return out

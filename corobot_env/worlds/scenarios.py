@@ -6,15 +6,20 @@ A suite file::
      "heading_deg": …}, "inflation_m": 0.4086, "prior_margin_m": 0.4796 | null,
      "map_access": "prior" | "online",
      "scenarios": [{"id": "…", "split": "train" | "test", "start": [N, E, yaw],
-                    "goal": [N, E], "shortest_m": …, "difficulty": …}]}
+                    "goal": [N, E], "shortest_m": …, "difficulty": …,
+                    "witness": [[N, E], …]}]}
 
 Positions are local NED metres of the world, ``yaw`` radians clockwise from North. ``shortest_m``
 is the 8-connected grid shortest path (m) on the truth inflated by ``inflation_m`` (footprint
 circumscribed radius + d_s, :mod:`corobot_env.core.margins`) inside observed free space;
-``difficulty`` is ``shortest_m / straight distance``. ``prior_margin_m`` (m from the prior map's
-surface) is the clearance at which every scenario is also reachable on the prior map
-(:mod:`.prior_reach`); it is required for ``map_access="prior"`` and may be null for
-``"online"``. Loading checks both against the shared margin: a suite proved closer than
+``difficulty`` is ``shortest_m / straight distance``. ``witness`` (optional when loading, written
+by the generator for every scenario) is a polyline from start to goal (N-E m) that runs through
+cells traversable for the Corobot (:mod:`corobot_env.terrain.traversable`) on the truth at
+``inflation_m`` and, for ``map_access="prior"``, on the prior map at the policies' margin;
+``corobot worlds check`` re-proves it (:func:`~corobot_env.worlds.generate.verify_suite`).
+``prior_margin_m`` (m from the prior map's surface) is the policies' margin at which every
+scenario's witness holds on the prior map; it is required for ``map_access="prior"`` and may
+be null for ``"online"``. Loading checks both against the shared margin: a suite proved closer than
 footprint + d_s is rejected. Extra keys (``generator``, ``notes``) are allowed only at
 the top level, where the generator records its seed and parameters.
 """
@@ -36,6 +41,7 @@ SUITE_KEYS = frozenset(
 )
 OPTIONAL_KEYS = frozenset({"generator", "notes", "name"})
 SCENARIO_KEYS = frozenset({"id", "split", "start", "goal", "shortest_m", "difficulty"})
+SCENARIO_OPTIONAL_KEYS = frozenset({"witness"})
 ANCHOR_KEYS = frozenset({"lat", "lon", "heading_deg"})
 SPLITS = ("train", "test")
 MAP_ACCESS = ("prior", "online")
@@ -52,6 +58,8 @@ class Scenario:
         goal: (N m, E m) goal position, local NED.
         shortest_m: proved grid shortest path length, m (inflated truth, observed free space).
         difficulty: ``shortest_m`` / straight-line distance (≥ 1).
+        witness: ((N, E), …) polyline start → goal proved traversable (see the module
+            docstring), m; empty when the file has none.
     """
 
     id: str
@@ -60,6 +68,7 @@ class Scenario:
     goal: tuple[float, float]
     shortest_m: float
     difficulty: float
+    witness: tuple[tuple[float, float], ...] = ()
 
     @property
     def straight_m(self) -> float:
@@ -117,9 +126,7 @@ class Suite:
             "inflation_m": self.inflation_m,
             "prior_margin_m": self.prior_margin_m,
             "map_access": self.map_access,
-            "scenarios": [
-                {**asdict(s), "start": list(s.start), "goal": list(s.goal)} for s in self.scenarios
-            ],
+            "scenarios": [_scenario_json(s) for s in self.scenarios],
         }
         out.update(self.extra)
         return out
@@ -130,6 +137,14 @@ class Suite:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(self.to_json(), indent=1) + "\n")
         return path
+
+
+def _scenario_json(s: Scenario) -> dict[str, Any]:
+    out = {**asdict(s), "start": list(s.start), "goal": list(s.goal)}
+    out.pop("witness")
+    if s.witness:
+        out["witness"] = [list(p) for p in s.witness]
+    return out
 
 
 def shipped_suites() -> list[str]:
@@ -284,7 +299,7 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
 def _parse_scenario(s: Any, where: str) -> Scenario:
     if not isinstance(s, dict):
         raise WorldError(f"{where}: a scenario is a JSON object")
-    _check_keys(s, SCENARIO_KEYS, frozenset(), where)
+    _check_keys(s, SCENARIO_KEYS, SCENARIO_OPTIONAL_KEYS, where)
     if not isinstance(s["id"], str) or not s["id"]:
         raise WorldError(f"{where}: 'id' must be a non-empty string")
     if s["split"] not in SPLITS:
@@ -295,6 +310,10 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
     difficulty = _number(s["difficulty"], f"{where} ({s['id']}): difficulty")
     if shortest <= 0 or difficulty < 1.0 - 1e-9:
         raise WorldError(f"{where} ({s['id']}): shortest_m must be > 0 and difficulty ≥ 1")
+    raw = s.get("witness", [])
+    if not isinstance(raw, list) or (raw and len(raw) < 2):
+        raise WorldError(f"{where} ({s['id']}): witness must be a list of ≥ 2 [N, E] points")
+    witness = tuple(_vector(p, 2, f"{where} ({s['id']}): witness") for p in raw)
     return Scenario(
         id=s["id"],
         split=s["split"],
@@ -302,4 +321,5 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
         goal=(goal[0], goal[1]),
         shortest_m=shortest,
         difficulty=difficulty,
+        witness=tuple((p[0], p[1]) for p in witness),
     )

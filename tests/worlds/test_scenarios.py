@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -125,7 +126,28 @@ def test_suite_round_trip_and_generation_on_the_small_world(
     assert again.scenarios == suite.scenarios and again.name == "mine"
     check_world_hash(again, small_world.meta.world_hash)
     report = verify_suite(again, small_world)
-    assert report["all_proved"] and all(r["prior_reachable"] for r in report["scenarios"])
+    assert report["all_proved"] and report["failed"] == []
+    assert all(len(s.witness) >= 2 for s in again.scenarios)
+    # A witness pushed through an obstacle no longer holds: the check names that scenario.
+    victim = again.scenarios[1]
+    occupied = np.argwhere(small_world.truth.occupied)
+    wall = (
+        small_world.truth.origin_ne
+        + (occupied[len(occupied) // 2] + 0.5) * small_world.resolution_m
+    )
+    broken = dataclasses.replace(
+        victim, witness=(victim.witness[0], (float(wall[0]), float(wall[1])), victim.witness[-1])
+    )
+    bad = dataclasses.replace(again, scenarios=(again.scenarios[0], broken, *again.scenarios[2:]))
+    report = verify_suite(bad, small_world)
+    assert not report["all_proved"] and report["failed"] == [victim.id]
+    row = next(r for r in report["scenarios"] if r["id"] == victim.id)
+    assert "witness leaves the truth's traversable cells" in row["reason"]
+    # ... and a suite file without witnesses is refused by the check, naming every scenario.
+    bare = dataclasses.replace(
+        again, scenarios=tuple(dataclasses.replace(s, witness=()) for s in again.scenarios)
+    )
+    assert verify_suite(bare, small_world)["failed"] == [s.id for s in again.scenarios]
     assert [s.split for s in easy] == ["train"] * 3 + ["test"] * 2
     assert all(s.difficulty <= 1.3 for s in easy) and all(s.difficulty > 1.3 for s in hard)
     assert all(s.shortest_m <= hard_max_shortest_m() for s in hard)
@@ -205,3 +227,11 @@ def test_only_one_suite_draws_the_stream_of_a_full_run(
         generate.generate_suites("small-test", 0, tmp_path, only=wanted)
     full, alone = draws[tuple(generate.SUITE_ORDER)], draws[("campus-hard",)]
     assert alone["hard"] == full["hard"] and full["easy"] != full["hard"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["campus-easy", "campus-hard", "thesis"])
+def test_worlds_check_passes_on_every_shipped_suite(name: str, campus_world: World) -> None:
+    report = verify_suite(load_suite(name), campus_world)
+    assert report["failed"] == [] and report["all_proved"]
+    assert len(report["scenarios"]) == len(load_suite(name).scenarios)

@@ -1,0 +1,220 @@
+"""The one global planner of the map-based policies: a cost-to-go field on the policy's map.
+
+The policy's map (the prior, or the policy's online map) is read under the shared rule of
+:mod:`corobot_env.terrain.traversable` (centres ``footprint + d_s`` from the surface and
+``unknown_clearance_m`` from never-observed space) on a lattice covering start and goal plus
+``box_margin_m``; when start and goal are not connected there the box doubles (up to
+``max_box_margin_m``), so the grid covers the whole scenario. On traversable cells the cost per
+metre is ``1 + w_near·(1 − c/soft)²`` for centres within ``soft_clearance_m`` (c) beyond the
+margin (a costmap inflation), and Dijkstra from the goal (``skimage.graph.MCP_Geometric``, 8
+neighbours) gives every cell its cost-to-go (m, weighted). :meth:`CostToGo.lookup` reads it
+at points, :meth:`CostToGo.path` descends it from a point to the goal.
+
+>>> import numpy as np
+>>> from corobot_env.baselines.maps import PointClearanceMap
+>>> wall = [[3.0, e, 0.0] for e in np.arange(-3.0, 1.0, 0.05)]      # open at E > 1
+>>> gp = GlobalPlanner(GlobalParams(box_margin_m=3.0))
+>>> ctg = gp.field(PointClearanceMap(wall, planar=True), [0.0, 0.0], [6.0, 0.0], margin_m=0.4)
+>>> straight = 6.0
+>>> bool(ctg.lookup(np.array([[0.0, 0.0]]))[0] > straight)     # the detour round the wall
+True
+>>> bool(ctg.path([0.0, 0.0])[:, 1].max() > 1.0)                # passes the open end
+True
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from corobot_env.baselines.errors import BaselineError
+from corobot_env.terrain.traversable import Traversability, TraversableGrid
+
+F64 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GlobalParams:
+    """Settings of the cost-to-go field (SI units)."""
+
+    resolution_m: float = 0.1  # lattice cell, m
+    box_margin_m: float = 10.0  # the first grid covers start and goal plus this, m
+    max_box_margin_m: float = 80.0  # the box doubles while start and goal are cut off, up to this
+    unknown_clearance_m: float = 0.1  # centres keep this from never-observed space, m
+    soft_clearance_m: float = 0.4  # beyond the margin, cost per metre rises within this, m
+    w_near: float = 2.0  # extra cost per metre at the margin (× (1 − c/soft)²)
+    rebuild_period_s: float = 1.0  # online map: the field is rebuilt at most this often, s
+
+    def __post_init__(self) -> None:
+        for name in ("resolution_m", "box_margin_m", "max_box_margin_m", "rebuild_period_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise BaselineError(f"GlobalParams.{name}={value!r} must be a finite number > 0")
+        for name in ("unknown_clearance_m", "soft_clearance_m", "w_near"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise BaselineError(f"GlobalParams.{name}={value!r} must be a finite number ≥ 0")
+
+
+@dataclass(frozen=True, eq=False)
+class CostToGo:
+    """Cost-to-go (m, weighted by the inflation) to ``goal_ne`` on the cells of ``grid``.
+
+    Attributes:
+        grid: the map under the rule (:class:`~corobot_env.terrain.traversable.TraversableGrid`).
+        goal_ne: (2,) the goal, N-E m.
+        ctg_m: (H, W) cost-to-go of each cell (inf: not traversable or cut off from the goal).
+        build_ms: time to sample the map and run Dijkstra, ms.
+    """
+
+    grid: TraversableGrid
+    goal_ne: F64
+    ctg_m: F64
+    build_ms: float
+    _mcp: Any = field(default=None, repr=False)
+
+    def lookup(self, ne: npt.ArrayLike) -> F64:
+        """(..., 2) N-E m → cost-to-go of the holding cell, m (inf off the grid or cut off)."""
+        return np.asarray(self.grid.lookup(self.ctg_m, ne, np.inf), dtype=np.float64)
+
+    def reachable(self, ne: npt.ArrayLike) -> bool:
+        """True when the N-E point's cell has a finite cost-to-go."""
+        return bool(np.isfinite(self.lookup(np.asarray(ne, dtype=np.float64)[None, :2])[0]))
+
+    def nearest_reachable(self, ne: npt.ArrayLike, radius_m: float = 1.0) -> F64 | None:
+        """The centre (N-E m) of the cheapest reachable cell within ``radius_m``, or None."""
+        g = self.grid
+        c = g.cell(np.asarray(ne, dtype=np.float64)[:2])
+        r = max(1, math.ceil(radius_m / g.resolution_m))
+        h, w = g.shape
+        i0, i1 = max(0, c[0] - r), min(h, c[0] + r + 1)
+        j0, j1 = max(0, c[1] - r), min(w, c[1] + r + 1)
+        if i0 >= i1 or j0 >= j1:
+            return None
+        sub = self.ctg_m[i0:i1, j0:j1]
+        if not np.isfinite(sub).any():
+            return None
+        k = np.unravel_index(int(np.argmin(sub)), sub.shape)
+        return g.centre(np.array([i0 + k[0], j0 + k[1]]))
+
+    def path(self, start_ne: npt.ArrayLike) -> F64:
+        """(K, 2) N-E m: cell centres from ``start_ne``'s cell down the field to the goal.
+
+        Empty when the start's cell is cut off (see :meth:`nearest_reachable`).
+        """
+        c = self.grid.cell(np.asarray(start_ne, dtype=np.float64)[:2])
+        if not (self.grid.inside(c) and np.isfinite(self.ctg_m[c[0], c[1]])):
+            return np.empty((0, 2))
+        cells = np.asarray(self._mcp.traceback((int(c[0]), int(c[1]))), dtype=np.int64)
+        return self.grid.centre(cells[::-1])
+
+
+def cell_costs(grid: TraversableGrid, params: GlobalParams) -> F64:
+    """(H, W) cost per metre of each cell (inf where not traversable), see the module docstring."""
+    c = grid.clearance_m.astype(np.float64) - grid.rule.margin_m
+    soft = max(params.soft_clearance_m, 1e-9)
+    near = (1.0 - np.clip(c / soft, 0.0, 1.0)) ** 2
+    return np.where(grid.traversable, 1.0 + params.w_near * near, np.inf)
+
+
+def cost_to_go(grid: TraversableGrid, goal_ne: npt.ArrayLike, params: GlobalParams) -> CostToGo:
+    """Dijkstra from the goal's cell over ``grid`` (its nearest traversable cell within 1 m)."""
+    from skimage.graph import MCP_Geometric
+
+    t0 = time.perf_counter()
+    goal = np.asarray(goal_ne, dtype=np.float64)[:2]
+    costs = cell_costs(grid, params)
+    g = grid.cell(goal)
+    if not (grid.inside(g) and np.isfinite(costs[g[0], g[1]])):
+        near = _nearest_finite(costs, g, max(1, math.ceil(1.0 / grid.resolution_m)))
+        if near is None:
+            ctg = np.full(grid.shape, np.inf)
+            return CostToGo(grid, goal, ctg, 1e3 * (time.perf_counter() - t0))
+        g = near
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    cum, _ = mcp.find_costs([(int(g[0]), int(g[1]))])
+    ctg = np.where(np.isfinite(costs), np.asarray(cum, dtype=np.float64), np.inf)
+    ctg *= grid.resolution_m
+    return CostToGo(grid, goal, ctg, 1e3 * (time.perf_counter() - t0), mcp)
+
+
+def _nearest_finite(costs: F64, c: npt.NDArray[np.int64], r: int) -> npt.NDArray[np.int64] | None:
+    h, w = costs.shape
+    i0, i1 = max(0, c[0] - r), min(h, c[0] + r + 1)
+    j0, j1 = max(0, c[1] - r), min(w, c[1] + r + 1)
+    if i0 >= i1 or j0 >= j1:
+        return None
+    ii, jj = np.nonzero(np.isfinite(costs[i0:i1, j0:j1]))
+    if ii.size == 0:
+        return None
+    d = (ii + i0 - c[0]) ** 2 + (jj + j0 - c[1]) ** 2
+    k = int(np.argmin(d))
+    return np.array([ii[k] + i0, jj[k] + j0])
+
+
+class GlobalPlanner:
+    """Builds and keeps the :class:`CostToGo` of one episode (see the module docstring).
+
+    Args:
+        params: settings (defaults when None).
+    """
+
+    def __init__(self, params: GlobalParams | None = None) -> None:
+        self.params = params if params is not None else GlobalParams()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the field (a new episode)."""
+        self.current: CostToGo | None = None
+        self.build_ms: list[float] = []
+        self._margin = self.params.box_margin_m
+        self._since_s = math.inf
+
+    def rule(self, margin_m: float) -> Traversability:
+        """The shared traversability rule at ``margin_m`` (footprint + d_s) from the surface."""
+        return Traversability(
+            margin_m=margin_m, unknown_clearance_m=self.params.unknown_clearance_m
+        )
+
+    def field(
+        self,
+        clearance_map: Any,
+        start_ne: npt.ArrayLike,
+        goal_ne: npt.ArrayLike,
+        *,
+        margin_m: float,
+        z_ned_m: float = 0.0,
+    ) -> CostToGo:
+        """A new field over start and goal (the box grows until they connect), kept as current."""
+        p = self.params
+        a = np.asarray(start_ne, dtype=np.float64)[:2]
+        b = np.asarray(goal_ne, dtype=np.float64)[:2]
+        while True:
+            lo = np.minimum(a, b) - self._margin
+            hi = np.maximum(a, b) + self._margin
+            grid = TraversableGrid.of_map(
+                clearance_map,
+                lo,
+                hi,
+                self.rule(margin_m),
+                resolution_m=p.resolution_m,
+                z_ned_m=z_ned_m,
+            )
+            ctg = cost_to_go(grid, b, p)
+            here = ctg.reachable(a) or ctg.nearest_reachable(a) is not None
+            if here or 2.0 * self._margin > p.max_box_margin_m:
+                break
+            self._margin *= 2.0
+        self.current, self._since_s = ctg, 0.0
+        self.build_ms.append(ctg.build_ms)
+        return ctg
+
+    def due(self, dt_s: float) -> bool:
+        """Advance the clock by ``dt_s``; True when an online field may be rebuilt now."""
+        self._since_s += dt_s
+        return self._since_s >= self.params.rebuild_period_s
