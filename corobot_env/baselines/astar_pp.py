@@ -1,17 +1,19 @@
 """Grid A* global path + regulated pure pursuit (Macenski et al. 2023), behind ``Policy``.
 
-Global layer: a clearance grid (``resolution_m``) over the box around start and goal, from the
-same :class:`~corobot_env.baselines.obstacles.ObstacleField` as every local baseline (the prior map
-when the suite gives one, the policy's own scans otherwise). Never-observed space of a prior
-map that knows it (``occupancy_state`` UNKNOWN) is an obstacle with ``unknown_is_obstacle``
-(default; the unknown grid spans the same box as the A* grid); online it is free. Cells
-nearer than the footprint radius are lethal; within ``safety_margin_m + soft_clearance_m`` of
-that the cost rises quadratically (a costmap inflation). 8-connected A* with the octile
-heuristic finds the cheapest path; a line-of-sight shortcut pass (as Theta* would) removes
-grid zig-zags without lowering the path's clearance. Replan: when the rest of the path is
-blocked in the current field or the arc ahead is, and every ``replan_period_s`` when mapping
-online; never more often than that, and with a doubling back-off after a search that found no
-path (the straight line to the goal is followed meanwhile).
+Global layer: the one global planner of the map-based policies
+(:mod:`~corobot_env.baselines.global_plan`, shared with guided RHC and MPPI): the policy's map
+under the shared traversability rule (:mod:`corobot_env.terrain.traversable`: centres
+footprint + d_s from the surface and ``unknown_clearance_m`` from never-observed space, with
+``unknown_is_obstacle``) on a grid over start and goal that grows until they connect, so it
+covers the whole scenario; the points of the scans the policy has seen are obstacles on top
+(:func:`~corobot_env.terrain.traversable.with_points`). Dijkstra from the goal over it with a
+costmap inflation gives the cheapest path from the robot (the 8-connected optimum A* would
+find); a line-of-sight shortcut pass (as Theta* would) removes grid zig-zags without lowering
+the path's clearance. Replan: when the rest of the path is blocked in the current field or the
+arc ahead is, and every ``replan_period_s`` when mapping online; never more often than that,
+and with a doubling back-off after a search that found no path (the straight line to the goal
+is followed meanwhile). :func:`astar` (the grid A* this policy used before the shared planner)
+stays as a reference the tests compare Dijkstra against.
 
 Local layer: regulated pure pursuit (Macenski, Singh, Martín & Ginés 2023, Autonomous Robots
 47: "Regulated Pure Pursuit for Robot Path Tracking"): a lookahead point ``L = clip(v·t_L,
@@ -40,6 +42,7 @@ import numpy.typing as npt
 from scipy.ndimage import distance_transform_edt
 
 from corobot_env.baselines.errors import BaselineError
+from corobot_env.baselines.global_plan import GlobalParams, GlobalPlanner
 from corobot_env.baselines.obstacles import (
     ObstacleField,
     ObstacleFieldPolicy,
@@ -47,7 +50,9 @@ from corobot_env.baselines.obstacles import (
     grid_lookup,
 )
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
+from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.envs.kinematics import apply_wheel_limits, diff_drive_step, wheel_speeds_from_twist
+from corobot_env.terrain.traversable import TraversableGrid, with_points
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -192,6 +197,27 @@ def clearance_grid(
     return ClearanceGrid(origin, res, clear)
 
 
+def p_unknown(params: AStarPPParams) -> bool:
+    """True when never-observed space of the prior counts (``unknown_is_obstacle``)."""
+    return bool(params.unknown_is_obstacle)
+
+
+class _NoUnknown:
+    """A map (or none) read with everything observed: its distance only (inf without a map)."""
+
+    occupancy_informative = False
+
+    def __init__(self, inner: object | None) -> None:
+        self.inner = inner
+
+    def distance_2d(self, ne: FloatArray) -> FloatArray:
+        if self.inner is None:
+            return np.full(ne.shape[:-1], np.inf)
+        from corobot_env.terrain.traversable import map_distance
+
+        return map_distance(self.inner, ne)
+
+
 def shortcut(path: FloatArray, grid: ClearanceGrid, floor_m: float, sample_m: float) -> FloatArray:
     """Greedy line-of-sight pruning of a polyline (N-E m) that never lowers its clearance.
 
@@ -241,8 +267,15 @@ class AStarPPPolicy(ObstacleFieldPolicy):
         self._start_episode(context)
         self.path = np.empty((0, 2))
         self.grid: ClearanceGrid | None = None
-        self._prior_grid: ClearanceGrid | None = None
-        self._box: tuple[FloatArray, FloatArray] | None = None
+        self._base: TraversableGrid | None = None  # the map under the rule, before the scans
+        self.global_planner = GlobalPlanner(
+            GlobalParams(
+                resolution_m=self.params.resolution_m,
+                box_margin_m=self.params.grid_margin_m,
+                unknown_clearance_m=self.params.unknown_clearance_m,
+                soft_clearance_m=self.params.soft_clearance_m,
+            )
+        )
         self._index, self._since_plan_s = 0, 0.0
         self._retry_s, self._want_plan = self.params.replan_period_s, False
         self.plan_ms: list[float] = []
@@ -289,23 +322,40 @@ class AStarPPPolicy(ObstacleFieldPolicy):
     def _plan(self, pose: FloatArray, goal: FloatArray) -> None:
         t0 = time.perf_counter()
         p = self.params
-        if self._box is None:
-            lo = np.minimum(pose[:2], goal) - p.grid_margin_m
-            self._box = (lo, np.maximum(pose[:2], goal) + p.grid_margin_m)
-        grid = clearance_grid(self.obstacles, *self._box, p.resolution_m)
-        self.grid = grid
-        cells = astar(self._cost(grid.clearance), grid.cell(pose[:2]), grid.cell(goal))
-        if cells is None:  # follow the straight line; back off before trying again
+        margin = self.context.footprint_radius_m + SAFETY_DISTANCE_M
+        if self._base is None or self.context.map_access == "online":
+            base = self.global_planner.field(
+                self._rule_map(), pose[:2], goal, margin_m=margin, z_ned_m=self.context.z_ned_m
+            )
+            self._base = base.grid
+        sensed = self.obstacles.sensed.points if len(self.obstacles.sensed) else np.empty((0, 2))
+        grid = with_points(self._base, sensed[:, :2])
+        field = self.global_planner.field_on(grid, goal)
+        self.grid = ClearanceGrid(grid.origin_ne, grid.resolution_m, grid.clearance_m)
+        start = pose[:2] if field.reachable(pose[:2]) else field.nearest_reachable(pose[:2])
+        cells = field.path(start) if start is not None else np.empty((0, 2))
+        if cells.shape[0] == 0:  # follow the straight line; back off before trying again
             self.status, path = "no_path", np.vstack([pose[:2], goal])
             self._retry_s = min(2.0 * self._retry_s, 8.0 * p.replan_period_s)
         else:
             self.status, self._retry_s = "ok", p.replan_period_s
-            coarse = np.vstack([pose[:2], grid.centres(cells[1:-1]), goal])
+            coarse = np.vstack([pose[:2], cells[1:-1], goal])
             floor = self._hard_m + p.soft_clearance_m
-            path = shortcut(coarse, grid, floor, 0.5 * p.resolution_m)
+            path = shortcut(coarse, self.grid, floor, 0.5 * p.resolution_m)
         self.path, self._index, self._since_plan_s = densify(path, 0.05), 0, 0.0
         self._want_plan = False
         self.plan_ms.append(1e3 * (time.perf_counter() - t0))
+
+    def _rule_map(self) -> object:
+        """The map the rule reads: the prior (when the suite gives one), else no obstacles.
+
+        Online, the scans kept are the obstacles (added by :func:`with_points`); with
+        ``unknown_is_obstacle`` off the prior's never-observed space is free.
+        """
+        prior = self.obstacles.prior
+        if prior is not None and p_unknown(self.params):
+            return prior
+        return _NoUnknown(prior)
 
     def _cost(self, clearance: FloatArray) -> FloatArray:
         """Cell costs (≥ 1, inf lethal) from clearance (m), a costmap-style inflation."""

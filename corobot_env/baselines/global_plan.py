@@ -214,6 +214,13 @@ class GlobalPlanner:
         self.build_ms.append(ctg.build_ms)
         return ctg
 
+    def field_on(self, grid: TraversableGrid, goal_ne: npt.ArrayLike) -> CostToGo:
+        """A new field on a grid already built (e.g. :func:`~.traversable.with_points`)."""
+        ctg = cost_to_go(grid, goal_ne, self.params)
+        self.current, self._since_s = ctg, 0.0
+        self.build_ms.append(ctg.build_ms)
+        return ctg
+
     def due(self, dt_s: float) -> bool:
         """Advance the clock by ``dt_s``; True when an online field may be rebuilt now."""
         self._since_s += dt_s

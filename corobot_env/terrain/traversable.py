@@ -238,6 +238,27 @@ class TraversableGrid:
         return bool(self.inside(self.cell(ne)).all())
 
 
+def with_points(grid: TraversableGrid, points_ne: npt.ArrayLike) -> TraversableGrid:
+    """The grid with the N-E points (m) as obstacles too (a sensed scan on top of a map).
+
+    The clearance of every centre becomes the smaller of the map's and the distance to the
+    nearest point's cell centre less half a cell diagonal (a lower bound on the distance to the
+    point itself); points off the grid are ignored.
+    """
+    pts = np.asarray(points_ne, dtype=np.float64).reshape(-1, 2)
+    ij = grid.cell(pts)
+    ij = ij[grid.inside(ij)]
+    if ij.shape[0] == 0:
+        return grid
+    occ = np.zeros(grid.shape, dtype=bool)
+    occ[ij[:, 0], ij[:, 1]] = True
+    res = grid.resolution_m
+    edt = ndimage.distance_transform_edt(~occ, sampling=res) - 0.5 * res * math.sqrt(2.0)
+    clear = np.minimum(grid.clearance_m, np.maximum(edt, 0.0).astype(np.float32))
+    out = TraversableGrid(grid.origin_ne, res, clear, grid.known, grid.unknown_m, grid.rule)
+    return out
+
+
 def map_distance(clearance_map: Any, ne: F64, z_ned_m: float = 0.0) -> F64:
     """(..., 2) N-E m → (...,) the map's distance to its surface (its 2-D query if it has one)."""
     fast = getattr(clearance_map, "distance_2d", None)
