@@ -331,7 +331,8 @@ class AStarPPPolicy(ObstacleFieldPolicy):
         sensed = self.obstacles.sensed.points if len(self.obstacles.sensed) else np.empty((0, 2))
         grid = with_points(self._base, sensed[:, :2])
         field = self.global_planner.field_on(grid, goal)
-        self.grid = ClearanceGrid(grid.origin_ne, grid.resolution_m, grid.clearance_m)
+        clear = grid.clearance_m.astype(np.float64)
+        self.grid = ClearanceGrid(grid.origin_ne, grid.resolution_m, clear)
         start = pose[:2] if field.reachable(pose[:2]) else field.nearest_reachable(pose[:2])
         cells = field.path(start) if start is not None else np.empty((0, 2))
         if cells.shape[0] == 0:  # follow the straight line; back off before trying again

@@ -1,4 +1,4 @@
-"""Every policy by name: ``make_policy("rhc" | "rhc-thesis" | "dwa" | "astar-pp" | "apf" | "ppo")``.
+"""Every policy by name: ``make_policy(NAME, **kwargs)``, NAME one of :data:`POLICIES`.
 
 ``rhc`` is the thesis tree search guided by a cost-to-go on the policy's map
 (:mod:`~corobot_env.baselines.rhc_guided`, the default policy); ``rhc-thesis`` is the thesis's
@@ -17,7 +17,7 @@ without a model it raises a :class:`~corobot_env.baselines.errors.BaselineError`
 to get one.
 
 >>> sorted(POLICIES)
-['apf', 'astar-pp', 'dwa', 'ppo', 'rhc', 'rhc-thesis']
+['apf', 'astar-pp', 'dwa', 'mppi', 'ppo', 'rhc', 'rhc-thesis']
 >>> type(make_policy("dwa")).__name__
 'DWAPolicy'
 """
@@ -39,6 +39,7 @@ POLICIES: dict[str, tuple[str, str]] = {
     "rhc-thesis": ("corobot_env.baselines.rhc_policy", "RHCPolicy"),
     "dwa": ("corobot_env.baselines.dwa", "DWAPolicy"),
     "astar-pp": ("corobot_env.baselines.astar_pp", "AStarPPPolicy"),
+    "mppi": ("corobot_env.baselines.mppi", "MPPIPolicy"),
     "apf": ("corobot_env.baselines.apf", "ApfPolicy"),
     "ppo": ("corobot_env.baselines.policy", "SB3Policy"),
 }

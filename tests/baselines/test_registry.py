@@ -35,7 +35,7 @@ def test_names_are_case_insensitive_and_kwargs_reach_the_constructor():
 
 
 def test_unknown_name_lists_the_known_ones():
-    known = "known policies: rhc, rhc-thesis, dwa, astar-pp, apf, ppo"
+    known = "known policies: rhc, rhc-thesis, dwa, astar-pp, mppi, apf, ppo"
     with pytest.raises(BaselineError, match=known):
         make_policy("teleport")
 
@@ -49,4 +49,4 @@ def test_ppo_without_a_model_says_how_to_get_one(tmp_path):
 
 
 def test_registry_names():
-    assert list(POLICIES) == ["rhc", "rhc-thesis", "dwa", "astar-pp", "apf", "ppo"]
+    assert list(POLICIES) == ["rhc", "rhc-thesis", "dwa", "astar-pp", "mppi", "apf", "ppo"]

@@ -1,0 +1,319 @@
+"""MPPI (model predictive path integral) control, a modern peer of the thesis RHC (``mppi``).
+
+As Nav2's MPPI controller (its default local controller in current releases): every control
+period, ``batch`` control sequences of ``horizon`` steps of ``dt_s`` are sampled around the last
+solution (Gaussian noise on the two wheel speeds, clipped to the Corobot's wheel limits and
+per-step wheel accelerations), rolled out through the differential-drive model, scored by
+critics and averaged with softmax weights ``exp(−(S − S_min)/λ)``; the first step is executed
+and the sequence shifted. Defaults: 2,000 × 56 at 0.05 s (2.8 s), the Nav2 configuration its
+PR 4352 measured at ~11.8 ms per cycle on a laptop CPU.
+
+Critics, per rollout (weights in :class:`MPPIParams`):
+
+- **obstacle**: from the map's distance field (the shared global planner's grid,
+  :mod:`.global_plan`: the prior, or online the policy's scans, plus the scans seen):
+  a rollout whose footprint touches an obstacle costs ``collision_cost`` from that step on;
+  closer than ``footprint + d_s``, ``w_obstacle·(margin − c)²`` per step; never-observed
+  space (the shared rule) costs as an obstacle at the footprint.
+- **noise**: AR(1)-correlated in time (``noise_corr``), made in the kernel from standard normals: white noise per 0.05 s step
+  averages out over a 2.8 s sequence and, clipped by the wheel accelerations, barely moves the
+  robot; correlated noise explores whole manoeuvres (turn, then drive).
+- **path follow / goal**: the cost-to-go (m) of the global planner, its mean along the
+  rollout and its value at the end, ``w_path·(mean ctg + ctg(end))``, and
+  ``w_goal·mean min(|x − goal|, goal_near_m)`` (pulls onto the goal once near it).
+- **twirling**: ``w_twirl·mean|ω|``; **speed**: ``w_speed·mean(v_ref − v)²`` and reversing
+  costs ``w_reverse·mean(max(0, −v))``.
+
+The rollouts run in one numba kernel parallel over the batch (``prange``), with a NumPy
+fallback when numba is absent (the tests compare both).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+
+from corobot_env.baselines.errors import BaselineError
+from corobot_env.baselines.global_plan import CostToGo, GlobalParams, GlobalPlanner
+from corobot_env.baselines.obstacles import ObstacleFieldPolicy, _check
+from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
+from corobot_env.core.margins import SAFETY_DISTANCE_M
+from corobot_env.terrain.traversable import with_points
+
+F64 = npt.NDArray[np.float64]
+F32 = npt.NDArray[np.float32]
+
+try:  # numba is a core dependency; the fallback keeps the module importable without it
+    from numba import njit, prange
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+    prange = range  # type: ignore[misc]
+
+
+@dataclass(frozen=True)
+class MPPIParams:
+    """Sampling, critics and limits (SI units)."""
+
+    batch: int = 2000  # sampled control sequences per cycle
+    horizon: int = 56  # steps per sequence
+    dt_s: float = 0.05  # step of the rollouts, s
+    temperature: float = 0.3  # λ of the softmax weights
+    sigma_wheel_mps: float = 0.15  # noise on each wheel speed, m/s
+    noise_corr: float = 0.9  # AR(1) correlation of the noise from one step to the next
+    max_wheel_accel_mps2: float = 1.0  # per-step wheel acceleration limit of the rollouts, m/s²
+    v_ref_mps: float = 0.33  # preferred forward speed (capped at the context's v_max), m/s
+    w_obstacle: float = 40.0  # per step, × (margin − clearance)² (1/m²)
+    collision_cost: float = 1e4  # per step once the footprint touches an obstacle
+    w_path: float = 5.0  # × cost-to-go at the rollout's end (1/m)
+    w_goal: float = 5.0  # × distance of the end to the goal, within goal_near_m (1/m)
+    goal_near_m: float = 1.5  # the goal critic applies this close to the goal, m
+    w_twirl: float = 0.3  # × mean |ω| (s/rad)
+    w_speed: float = 2.0  # × mean (v_ref − v)² (s²/m²)
+    w_reverse: float = 10.0  # × mean backwards speed (s/m)
+    goal_tolerance_m: float = 0.15  # stop this close to the goal, m
+    voxel_m: float = 0.05  # scan points kept per voxel, m
+    localize: str = "scan"  # "scan": scan-to-map pose correction (as the other baselines)
+    unknown_is_obstacle: bool = True  # prior map: never-observed space is an obstacle
+    unknown_clearance_m: float = 0.1  # the rule's clearance from unknown space, m
+    field_period_s: float = 1.0  # the scans seen are folded into the fields this often, s
+    seed: int = 0  # noise stream (reset(seed) overrides)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.batch, int) and self.batch >= 1):
+            raise BaselineError(f"MPPIParams.batch={self.batch!r} must be an integer ≥ 1")
+        if not (0.0 <= self.noise_corr < 1.0):
+            raise BaselineError(f"MPPIParams.noise_corr={self.noise_corr!r} must be in [0, 1)")
+        if not (isinstance(self.horizon, int) and self.horizon >= 1):
+            raise BaselineError(f"MPPIParams.horizon={self.horizon!r} must be an integer ≥ 1")
+        positive = (
+            *("dt_s", "temperature", "sigma_wheel_mps", "max_wheel_accel_mps2"),
+            *("v_ref_mps", "goal_tolerance_m", "field_period_s", "goal_near_m"),
+        )
+        nonneg = (
+            *("w_obstacle", "collision_cost", "w_path", "w_goal", "w_twirl", "w_speed"),
+            *("w_reverse", "voxel_m", "unknown_clearance_m"),
+        )
+        _check("MPPIParams", self, positive, nonneg)
+
+
+def _rollouts_py(
+    pose: F64,
+    u: F64,
+    xi: F32,
+    sigma: float,
+    corr: float,
+    vmax: float,
+    amax: float,
+    track: float,
+    dt: float,
+    clear: F32,
+    ctg: F32,
+    origin: F64,
+    res: float,
+    goal: F64,
+    w: F64,
+    out_u: F64,
+    cost: F64,
+) -> None:  # pragma: no cover - the reference the numba kernel is compiled from
+    """Roll out ``u + ε`` (K, T, 2 wheel speeds) from ``pose``; fill clipped controls and cost.
+
+    ``ε`` is AR(1) noise made from the standard normals ``xi``: ``ε_0 = σ·ξ_0``,
+    ``ε_t = corr·ε_{t−1} + σ·√(1 − corr²)·ξ_t``.
+
+    ``w``: footprint, margin, v_ref, w_obstacle, collision_cost, w_path, w_goal, goal_near,
+    w_twirl, w_speed, w_reverse (the critics of the module docstring).
+    """
+    k_n, t_n = xi.shape[0], xi.shape[1]
+    h, wd = clear.shape
+    b = sigma * math.sqrt(1.0 - corr * corr)
+    for k in prange(k_n):
+        el, er = sigma * xi[k, 0, 0], sigma * xi[k, 0, 1]
+        n, e, psi = pose[0], pose[1], pose[2]
+        vl_prev, vr_prev = u[0, 0], u[0, 1]  # the last solution's first step, as "now"
+        s = 0.0
+        hit = False
+        g = 0.0
+        for t in range(t_n):
+            if t > 0:
+                el = corr * el + b * xi[k, t, 0]
+                er = corr * er + b * xi[k, t, 1]
+            vl = min(max(u[t, 0] + el, -vmax), vmax)
+            vr = min(max(u[t, 1] + er, -vmax), vmax)
+            dv = amax * dt
+            vl = min(max(vl, vl_prev - dv), vl_prev + dv)
+            vr = min(max(vr, vr_prev - dv), vr_prev + dv)
+            vl_prev, vr_prev = vl, vr
+            out_u[k, t, 0] = vl
+            out_u[k, t, 1] = vr
+            v = 0.5 * (vl + vr)
+            om = (vl - vr) / track
+            psi += om * dt
+            n += v * math.cos(psi) * dt
+            e += v * math.sin(psi) * dt
+            i = int(math.floor((n - origin[0]) / res))
+            j = int(math.floor((e - origin[1]) / res))
+            c = 0.0
+            if 0 <= i < h and 0 <= j < wd:
+                c = clear[i, j]
+            if hit or c < w[0]:
+                hit = True
+                s += w[4]
+            elif c < w[1]:
+                s += w[3] * (w[1] - c) ** 2
+            s += (w[8] * abs(om) + w[9] * (w[2] - v) ** 2 + w[10] * max(0.0, -v)) / t_n
+            g = ctg[min(max(i, 0), h - 1), min(max(j, 0), wd - 1)]
+            s += w[5] * g / t_n  # the mean cost-to-go: sooner closer is better
+            dg = math.hypot(n - goal[0], e - goal[1])
+            s += w[6] * min(dg, w[7]) / t_n  # continuous: no step at the radius
+        s += w[5] * g  # and where the rollout ends
+        cost[k] = s
+
+
+_rollouts = njit(cache=True, parallel=True, fastmath=True)(_rollouts_py) if HAVE_NUMBA else None
+
+
+def _rollouts_numpy(pose: F64, u: F64, xi: F32, *args: Any) -> None:
+    """The same rollouts without numba (plain Python loops; ``prange`` runs as ``range``)."""
+    _rollouts_py(pose, u, xi, *args)
+
+
+def filled_ctg(ctg: CostToGo) -> F32:
+    """The field with every cut-off cell given its nearest finite cell's value + 10 × distance.
+
+    The rollouts read it everywhere: a rollout ending off the traversable cells still ranks by
+    how far it is from them.
+    """
+    finite = np.isfinite(ctg.ctg_m)
+    if not finite.any():
+        return np.zeros(ctg.ctg_m.shape, dtype=np.float32)
+    dist, idx = ndimage.distance_transform_edt(
+        ~finite, sampling=ctg.grid.resolution_m, return_indices=True
+    )
+    near = ctg.ctg_m[idx[0], idx[1]]
+    return np.asarray(np.where(finite, ctg.ctg_m, near + 10.0 * dist), dtype=np.float32)
+
+
+class MPPIPolicy(ObstacleFieldPolicy):
+    """MPPI over the shared global planner's fields (see the module docstring).
+
+    Args:
+        params: settings (defaults when None); limits come from the context.
+    """
+
+    def __init__(self, params: MPPIParams | None = None) -> None:
+        self.params = params if params is not None else MPPIParams()
+        self.reset()
+
+    def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
+        """Start an episode; ``seed`` (default ``params.seed``) seeds the noise."""
+        self._start_episode(context)
+        p = self.params
+        self.rng = np.random.default_rng(p.seed if seed is None else seed)
+        self.u = np.zeros((p.horizon, 2))
+        self.global_planner = GlobalPlanner(
+            GlobalParams(unknown_clearance_m=p.unknown_clearance_m)
+        )
+        self.field: CostToGo | None = None
+        self._clear: F32 | None = None
+        self._ctg: F32 | None = None
+        self._since_field_s = math.inf
+        self.cycle_ms: list[float] = []
+        self._best = np.empty((0, 2))
+
+    def act(self, observation: Observation) -> npt.NDArray[np.float32]:
+        """One control period: observation → float32 (2,) wheel speeds / v_max in [−1, 1]."""
+        step = self._begin_step(observation)
+        if step is None:
+            self.u[:] = 0.0
+            return np.zeros(2, dtype=np.float32)
+        pose, goal = step
+        self._since_field_s += self.context.control_period_s
+        if self._since_field_s >= self.params.field_period_s:
+            self._fields(pose, goal)
+        t0 = time.perf_counter()
+        wheels = self.optimise(pose, goal)
+        self.cycle_ms.append(1e3 * (time.perf_counter() - t0))
+        return np.clip(wheels / self.context.v_max_mps, -1.0, 1.0).astype(np.float32)
+
+    def overlay(self) -> Overlay:
+        """The optimal rollout (planned) and the poses seen (travelled), NED m."""
+        z = self.context.z_ned_m
+        planned = np.column_stack([self._best, np.full(len(self._best), z)])
+        return Overlay(planned, np.empty((0, 3)), self._travelled_ned(), self.status)
+
+    # ---------------------------------------------------------------- fields
+    def _fields(self, pose: F64, goal: F64) -> None:
+        margin = self.context.footprint_radius_m + SAFETY_DISTANCE_M
+        if self.field is None or self.context.map_access == "online":
+            from corobot_env.baselines.astar_pp import _NoUnknown
+
+            prior = self.obstacles.prior
+            use_prior = prior is not None and self.params.unknown_is_obstacle
+            cmap: Any = prior if use_prior else _NoUnknown(prior)
+            self.field = self.global_planner.field(
+                cmap, pose[:2], goal, margin_m=margin, z_ned_m=self.context.z_ned_m
+            )
+            self._ctg = filled_ctg(self.field)
+        grid = self.field.grid
+        sensed = self.obstacles.sensed.points if len(self.obstacles.sensed) else np.empty((0, 2))
+        seen = with_points(grid, sensed[:, :2])
+        unknown = ~(grid.known & (grid.unknown_m >= grid.rule.unknown_clearance_m))
+        clear = np.where(unknown, 0.0, seen.clearance_m).astype(np.float32)
+        self._clear = clear
+        self._since_field_s = 0.0
+
+    # ---------------------------------------------------------------- optimisation
+    def optimise(self, pose: F64, goal: F64) -> F64:
+        """One MPPI cycle from ``pose`` (N, E, yaw) towards ``goal``; returns wheels (2,) m/s."""
+        p, ctx = self.params, self.context
+        assert self._clear is not None and self._ctg is not None and self.field is not None
+        vmax = float(ctx.v_max_mps)
+        xi = self.rng.standard_normal((p.batch, p.horizon, 2), dtype=np.float32)
+        out_u = np.empty(xi.shape)
+        cost = np.empty(p.batch)
+        margin = ctx.footprint_radius_m + SAFETY_DISTANCE_M
+        v_ref = min(p.v_ref_mps, vmax)
+        w = np.array(
+            [ctx.footprint_radius_m, margin, v_ref, p.w_obstacle, p.collision_cost, p.w_path]
+            + [p.w_goal, p.goal_near_m, p.w_twirl, p.w_speed, p.w_reverse],
+            dtype=np.float64,
+        )
+        grid = self.field.grid
+        args = (
+            *(vmax, p.max_wheel_accel_mps2, float(ctx.track_m), p.dt_s),
+            *(self._clear, self._ctg, grid.origin_ne, grid.resolution_m),
+            *(np.asarray(goal, dtype=np.float64)[:2], w, out_u, cost),
+        )
+        kernel = _rollouts if _rollouts is not None else _rollouts_numpy
+        noise = (p.sigma_wheel_mps, p.noise_corr)
+        kernel(np.asarray(pose, dtype=np.float64), self.u, xi, *noise, *args)
+        s = cost - cost.min()
+        weights = np.exp(-s / p.temperature)
+        weights /= weights.sum()
+        self.u = np.einsum("k,ktc->tc", weights, out_u)
+        best = int(np.argmin(cost))
+        self._best = self._trace(pose, out_u[best])
+        first = self.u[0].copy()
+        self.u = np.vstack([self.u[1:], self.u[-1:]])
+        self.status = "ok" if cost.min() < p.collision_cost else "blocked"
+        return first
+
+    def _trace(self, pose: F64, u: F64) -> F64:
+        """(T, 2) N-E positions of one rollout (for the overlay)."""
+        n, e, psi = (float(x) for x in pose[:3])
+        out = np.empty((u.shape[0], 2))
+        dt, track = self.params.dt_s, float(self.context.track_m)
+        for t in range(u.shape[0]):
+            v, om = 0.5 * (u[t, 0] + u[t, 1]), (u[t, 0] - u[t, 1]) / track
+            psi += om * dt
+            n, e = n + v * math.cos(psi) * dt, e + v * math.sin(psi) * dt
+            out[t] = (n, e)
+        return out
