@@ -35,15 +35,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_rhc import campus  # noqa: E402
+from bench_rhc import campus
 
-from corobot_env.baselines.global_plan import GlobalParams, GlobalPlanner, cost_to_go  # noqa: E402
-from corobot_env.baselines.maps import PointClearanceMap  # noqa: E402
-from corobot_env.baselines.mppi import MPPIParams, MPPIPolicy, filled_ctg  # noqa: E402
-from corobot_env.baselines.policy import PolicyContext  # noqa: E402
-from corobot_env.baselines.rhc import RHCPlanner  # noqa: E402
-from corobot_env.baselines.rhc_params import RHCParams  # noqa: E402
-from corobot_env.terrain.traversable import Traversability, TraversableGrid  # noqa: E402
+from corobot_env.baselines.global_plan import GlobalParams, GlobalPlanner, cost_to_go
+from corobot_env.baselines.maps import PointClearanceMap
+from corobot_env.baselines.mppi import MPPIParams, MPPIPolicy, filled_ctg
+from corobot_env.baselines.policy import PolicyContext
+from corobot_env.baselines.rhc import RHCPlanner
+from corobot_env.baselines.rhc_params import RHCParams
+from corobot_env.terrain.traversable import Traversability, TraversableGrid
 
 MARGIN = RHCParams().margin_m()
 
@@ -136,15 +136,21 @@ def main() -> None:
     out["field_load"] = load()
     out.update(bench_mppi(cmap, max(10, args.reps // 4)))
     out["mppi_load"] = load()
-    print(f"guided RHC replan (thesis tree, 343 paths, incl. cost-to-go lookups): median "
-          f"{out['guided_replan_ms_median']:.2f} ms, p95 {out['guided_replan_ms_p95']:.2f} ms "
-          f"(thesis cost: {out['thesis_replan_ms_median']:.2f} ms)  [{out['rhc_load']}]")
-    print(f"cost-to-go field, 40 m x 40 m at 5 cm ({out['field_cells']:,} cells): Dijkstra "
-          f"median {out['field_dijkstra_ms_median']:.1f} ms; sampling the map "
-          f"{out['field_sample_ms']:.0f} ms  [{out['field_load']}]")
-    print(f"MPPI {out['mppi_batch']} x {out['mppi_horizon']} cycle: median "
-          f"{out['mppi_cycle_ms_median']:.2f} ms, p95 {out['mppi_cycle_ms_p95']:.2f} ms "
-          f"(Nav2 MPPI 2000 x 56: ~11.8 ms on a laptop i7, PR 4352)  [{out['mppi_load']}]")
+    print(
+        f"guided RHC replan (thesis tree, 343 paths, incl. cost-to-go lookups): median "
+        f"{out['guided_replan_ms_median']:.2f} ms, p95 {out['guided_replan_ms_p95']:.2f} ms "
+        f"(thesis cost: {out['thesis_replan_ms_median']:.2f} ms)  [{out['rhc_load']}]"
+    )
+    print(
+        f"cost-to-go field, 40 m x 40 m at 5 cm ({out['field_cells']:,} cells): Dijkstra "
+        f"median {out['field_dijkstra_ms_median']:.1f} ms; sampling the map "
+        f"{out['field_sample_ms']:.0f} ms  [{out['field_load']}]"
+    )
+    print(
+        f"MPPI {out['mppi_batch']} x {out['mppi_horizon']} cycle: median "
+        f"{out['mppi_cycle_ms_median']:.2f} ms, p95 {out['mppi_cycle_ms_p95']:.2f} ms "
+        f"(Nav2 MPPI 2000 x 56: ~11.8 ms on a laptop i7, PR 4352)  [{out['mppi_load']}]"
+    )
     if args.json:
         args.json.write_text(json.dumps(out, indent=1) + "\n")
 

@@ -15,9 +15,9 @@ Critics, per rollout (weights in :class:`MPPIParams`):
   a rollout whose footprint touches an obstacle costs ``collision_cost`` from that step on;
   closer than ``footprint + d_s``, ``w_obstacle·(margin − c)²`` per step; never-observed
   space (the shared rule) costs as an obstacle at the footprint.
-- **noise**: AR(1)-correlated in time (``noise_corr``), made in the kernel from standard normals: white noise per 0.05 s step
-  averages out over a 2.8 s sequence and, clipped by the wheel accelerations, barely moves the
-  robot; correlated noise explores whole manoeuvres (turn, then drive).
+- **noise**: AR(1)-correlated in time (``noise_corr``), made in the kernel from standard
+  normals: white noise per 0.05 s step averages out over a 2.8 s sequence and, clipped by the
+  wheel accelerations, barely moves the robot; correlated noise explores whole manoeuvres.
 - **path follow / goal**: the cost-to-go (m) of the global planner, its mean along the
   rollout and its value at the end, ``w_path·(mean ctg + ctg(end))``, and
   ``w_goal·mean min(|x − goal|, goal_near_m)`` (pulls onto the goal once near it).
@@ -158,8 +158,8 @@ def _rollouts_py(
             psi += om * dt
             n += v * math.cos(psi) * dt
             e += v * math.sin(psi) * dt
-            i = int(math.floor((n - origin[0]) / res))
-            j = int(math.floor((e - origin[1]) / res))
+            i = int(math.floor((n - origin[0]) / res))  # noqa: RUF046 (numba wants the int)
+            j = int(math.floor((e - origin[1]) / res))  # noqa: RUF046
             c = 0.0
             if 0 <= i < h and 0 <= j < wd:
                 c = clear[i, j]
@@ -218,9 +218,7 @@ class MPPIPolicy(ObstacleFieldPolicy):
         p = self.params
         self.rng = np.random.default_rng(p.seed if seed is None else seed)
         self.u = np.zeros((p.horizon, 2))
-        self.global_planner = GlobalPlanner(
-            GlobalParams(unknown_clearance_m=p.unknown_clearance_m)
-        )
+        self.global_planner = GlobalPlanner(GlobalParams(unknown_clearance_m=p.unknown_clearance_m))
         self.field: CostToGo | None = None
         self._clear: F32 | None = None
         self._ctg: F32 | None = None
@@ -292,7 +290,7 @@ class MPPIPolicy(ObstacleFieldPolicy):
             *(self._clear, self._ctg, grid.origin_ne, grid.resolution_m),
             *(np.asarray(goal, dtype=np.float64)[:2], w, out_u, cost),
         )
-        kernel = _rollouts if _rollouts is not None else _rollouts_numpy
+        kernel: Any = _rollouts if _rollouts is not None else _rollouts_numpy
         noise = (p.sigma_wheel_mps, p.noise_corr)
         kernel(np.asarray(pose, dtype=np.float64), self.u, xi, *noise, *args)
         s = cost - cost.min()

@@ -22,7 +22,8 @@ def _kernel_args(k=16, t=10, seed=0):
     eps = rng.standard_normal((k, t, 2)).astype(np.float32)
     u = np.full((t, 2), 0.2)
     pose = np.array([1.0, 3.0, 0.0])
-    extra = (0.1, 0.9, 0.33, 1.0, 0.238, 0.05, clear, ctg, np.zeros(2), 0.1, np.array([5.0, 3.0]), w)
+    goal = np.array([5.0, 3.0])
+    extra = (0.1, 0.9, 0.33, 1.0, 0.238, 0.05, clear, ctg, np.zeros(2), 0.1, goal, w)
     return pose, u, eps, extra
 
 
