@@ -4,7 +4,7 @@ Global layer: the one global planner of the map-based policies
 (:mod:`~corobot_env.baselines.global_plan`, shared with guided RHC and MPPI): the policy's map
 under the shared traversability rule (:mod:`corobot_env.terrain.traversable`: centres
 footprint + d_s from the surface and ``unknown_clearance_m`` from never-observed space, with
-``unknown_is_obstacle``) on a grid over start and goal that grows until they connect, so it
+``unknown_blocked``) on a grid over start and goal that grows until they connect, so it
 covers the whole scenario; the points of the scans the policy has seen are obstacles on top
 (:func:`~corobot_env.terrain.traversable.with_points`). Dijkstra from the goal over it with a
 costmap inflation gives the cheapest path from the robot (the 8-connected optimum A* would
@@ -45,6 +45,7 @@ from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.global_plan import GlobalParams, GlobalPlanner
 from corobot_env.baselines.obstacles import (
     ObstacleField,
+    ObstacleFieldParams,
     ObstacleFieldPolicy,
     _check,
     grid_lookup,
@@ -62,7 +63,7 @@ _MOVES += [(1, -1, _SQRT2), (1, 0, 1.0), (1, 1, _SQRT2)]
 
 
 @dataclass(frozen=True)
-class AStarPPParams:
+class AStarPPParams(ObstacleFieldParams):
     """Global grid and regulated pure pursuit settings (SI units; tuned, docs/benchmarks.md)."""
 
     resolution_m: float = 0.1  # global grid cell, m
@@ -82,11 +83,6 @@ class AStarPPParams:
     approach_m: float = 0.6  # slow down over the last this many metres of the path, m
     rotate_deg: float = 50.0  # rotate on the spot first when the lookahead is this far off, deg
     collision_horizon_s: float = 1.0  # the arc checked for collisions ahead, s
-    goal_tolerance_m: float = 0.15  # stop this close to the goal (half the env's 0.3 m radius), m
-    voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
-    localize: str = "scan"  # "scan": correct the fused pose by scan-to-map matching; "none"
-    unknown_is_obstacle: bool = True  # prior map: never-observed cells are lethal
-    unknown_clearance_m: float = 0.1  # centre within this of unknown is lethal (costs beyond), m
 
     def __post_init__(self) -> None:
         positive = (
@@ -101,6 +97,11 @@ class AStarPPParams:
         _check("AStarPPParams", self, positive, nonneg)
         if self.lookahead_min_m > self.lookahead_max_m:
             raise BaselineError("AStarPPParams.lookahead_min_m must not exceed lookahead_max_m")
+
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the unknown grid around start and goal, m: ``grid_margin_m``."""
+        return self.grid_margin_m
 
 
 def astar(cost: FloatArray, start: tuple[int, int], goal: tuple[int, int]) -> IntArray | None:
@@ -198,8 +199,8 @@ def clearance_grid(
 
 
 def p_unknown(params: AStarPPParams) -> bool:
-    """True when never-observed space of the prior counts (``unknown_is_obstacle``)."""
-    return bool(params.unknown_is_obstacle)
+    """True when never-observed space of the prior counts (``unknown_blocked``)."""
+    return bool(params.unknown_blocked)
 
 
 class _NoUnknown:
@@ -257,6 +258,8 @@ class AStarPPPolicy(ObstacleFieldPolicy):
     Args:
         params: settings (defaults when None); limits come from the context.
     """
+
+    params: AStarPPParams
 
     def __init__(self, params: AStarPPParams | None = None) -> None:
         self.params = params if params is not None else AStarPPParams()
@@ -331,7 +334,9 @@ class AStarPPPolicy(ObstacleFieldPolicy):
         sensed = self.obstacles.sensed.points if len(self.obstacles.sensed) else np.empty((0, 2))
         grid = with_points(self._base, sensed[:, :2])
         field = self.global_planner.field_on(grid, goal)
-        clear = grid.clearance_m.astype(np.float64)
+        # the shortcut pass and the tracker read clearance; unknown space has none (the rule)
+        unknown = ~(grid.known & (grid.unknown_m >= grid.rule.unknown_clearance_m))
+        clear = np.where(unknown, 0.0, grid.clearance_m.astype(np.float64))
         self.grid = ClearanceGrid(grid.origin_ne, grid.resolution_m, clear)
         start = pose[:2] if field.reachable(pose[:2]) else field.nearest_reachable(pose[:2])
         cells = field.path(start) if start is not None else np.empty((0, 2))
@@ -351,7 +356,7 @@ class AStarPPPolicy(ObstacleFieldPolicy):
         """The map the rule reads: the prior (when the suite gives one), else no obstacles.
 
         Online, the scans kept are the obstacles (added by :func:`with_points`); with
-        ``unknown_is_obstacle`` off the prior's never-observed space is free.
+        ``unknown_blocked`` off the prior's never-observed space is free.
         """
         prior = self.obstacles.prior
         if prior is not None and p_unknown(self.params):

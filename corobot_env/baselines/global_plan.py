@@ -6,8 +6,9 @@ The policy's map (the prior, or the policy's online map) is read under the share
 ``box_margin_m``; when start and goal are not connected there the box doubles (up to
 ``max_box_margin_m``), so the grid covers the whole scenario. On traversable cells the cost per
 metre is ``1 + w_near·(1 − c/soft)²`` for centres within ``soft_clearance_m`` (c) beyond the
-margin (a costmap inflation), and Dijkstra from the goal (``skimage.graph.MCP_Geometric``, 8
-neighbours) gives every cell its cost-to-go (m, weighted). :meth:`CostToGo.lookup` reads it
+margin or beyond the rule's clearance from unknown space (a costmap inflation), and Dijkstra
+from the goal (``skimage.graph.MCP_Geometric``, 8 neighbours) gives every cell its cost-to-go
+(m, weighted). :meth:`CostToGo.lookup` reads it
 at points, :meth:`CostToGo.path` descends it from a point to the goal.
 
 >>> import numpy as np
@@ -117,6 +118,8 @@ class CostToGo:
 def cell_costs(grid: TraversableGrid, params: GlobalParams) -> F64:
     """(H, W) cost per metre of each cell (inf where not traversable), see the module docstring."""
     c = grid.clearance_m.astype(np.float64) - grid.rule.margin_m
+    # unknown space is an edge to keep off as well: its band starts at the rule's clearance
+    c = np.minimum(c, grid.unknown_m.astype(np.float64) - grid.rule.unknown_clearance_m)
     soft = max(params.soft_clearance_m, 1e-9)
     near = (1.0 - np.clip(c / soft, 0.0, 1.0)) ** 2
     return np.where(grid.traversable, 1.0 + params.w_near * near, np.inf)

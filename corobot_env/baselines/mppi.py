@@ -41,7 +41,7 @@ from scipy import ndimage
 
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.global_plan import CostToGo, GlobalParams, GlobalPlanner
-from corobot_env.baselines.obstacles import ObstacleFieldPolicy, _check
+from corobot_env.baselines.obstacles import ObstacleFieldParams, ObstacleFieldPolicy, _check
 from corobot_env.baselines.policy import Observation, Overlay, PolicyContext
 from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.terrain.traversable import with_points
@@ -59,8 +59,8 @@ except ImportError:  # pragma: no cover
 
 
 @dataclass(frozen=True)
-class MPPIParams:
-    """Sampling, critics and limits (SI units)."""
+class MPPIParams(ObstacleFieldParams):
+    """Sampling, critics and limits (SI units), on the baselines' shared parameter block."""
 
     batch: int = 2000  # sampled control sequences per cycle
     horizon: int = 56  # steps per sequence
@@ -78,11 +78,6 @@ class MPPIParams:
     w_twirl: float = 0.3  # × mean |ω| (s/rad)
     w_speed: float = 2.0  # × mean (v_ref − v)² (s²/m²)
     w_reverse: float = 10.0  # × mean backwards speed (s/m)
-    goal_tolerance_m: float = 0.15  # stop this close to the goal, m
-    voxel_m: float = 0.05  # scan points kept per voxel, m
-    localize: str = "scan"  # "scan": scan-to-map pose correction (as the other baselines)
-    unknown_is_obstacle: bool = True  # prior map: never-observed space is an obstacle
-    unknown_clearance_m: float = 0.1  # the rule's clearance from unknown space, m
     field_period_s: float = 1.0  # the scans seen are folded into the fields this often, s
     seed: int = 0  # noise stream (reset(seed) overrides)
 
@@ -102,6 +97,11 @@ class MPPIParams:
             *("w_reverse", "voxel_m", "unknown_clearance_m"),
         )
         _check("MPPIParams", self, positive, nonneg)
+
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the scan-fold unknown grid (unused: the field's own grid covers it), m."""
+        return 8.0
 
 
 def _rollouts_py(
@@ -208,6 +208,8 @@ class MPPIPolicy(ObstacleFieldPolicy):
         params: settings (defaults when None); limits come from the context.
     """
 
+    params: MPPIParams
+
     def __init__(self, params: MPPIParams | None = None) -> None:
         self.params = params if params is not None else MPPIParams()
         self.reset()
@@ -254,7 +256,7 @@ class MPPIPolicy(ObstacleFieldPolicy):
             from corobot_env.baselines.astar_pp import _NoUnknown
 
             prior = self.obstacles.prior
-            use_prior = prior is not None and self.params.unknown_is_obstacle
+            use_prior = prior is not None and self.params.unknown_blocked
             cmap: Any = prior if use_prior else _NoUnknown(prior)
             self.field = self.global_planner.field(
                 cmap, pose[:2], goal, margin_m=margin, z_ned_m=self.context.z_ned_m

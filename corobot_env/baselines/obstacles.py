@@ -3,7 +3,7 @@
 :class:`ObstacleField` answers clearance queries from the prior map (when the context has one)
 plus the current scan, or with ``map_access="online"`` from every scan kept in a map of the
 policy's own; with a prior map that knows what was never observed (``occupancy_state``
-UNKNOWN) and ``unknown_is_obstacle``, unknown cells count as obstacles too
+UNKNOWN) and ``unknown_blocked``, unknown cells count as obstacles too
 (:class:`UnknownGrid`). :class:`ObstacleFieldPolicy` is the episode start and step prologue
 the three share (context, vehicle limits, localizer, goal tolerance).
 """
@@ -12,15 +12,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from corobot_env.baselines.errors import BaselineError
-from corobot_env.baselines.maps import Occupancy, PointClearanceMap, scan_points_ned
+from corobot_env.baselines.maps import PointClearanceMap, scan_points_ned
 from corobot_env.baselines.policy import Observation, PolicyContext, goal_ned
 from corobot_env.envs.kinematics import (
     DiffDriveParams,
@@ -31,6 +31,34 @@ FloatArray = npt.NDArray[np.float64]
 _DEFAULT_LIDAR = LidarParams()
 #: Pose sources of the map-based baselines: RHC's scan-to-map localizer, or the fused pose.
 LOCALIZE = ("scan", "none")
+
+
+@dataclass(frozen=True)
+class ObstacleFieldParams:
+    """Settings the obstacle-field baselines (DWA, A* + PP, APF) share (SI units).
+
+    Each planner's parameter class extends this block with its own fields; the block is what
+    :class:`ObstacleFieldPolicy` reads to build the :class:`ObstacleField` and the localizer.
+
+    Attributes:
+        goal_tolerance_m: stop this close to the goal (half the env's 0.3 m radius), m.
+        voxel_m: the online map keeps one scan point per voxel of this size, m.
+        localize: ``"scan"``: correct the fused pose by scan-to-map matching; ``"none"``.
+        unknown_blocked: with a prior map that knows what was never observed, those cells
+            are obstacles (DWA, A* + PP: lethal; APF: they repel).
+        unknown_clearance_m: the centre keeps this from unknown cells (plus the margin), m.
+    """
+
+    goal_tolerance_m: float = 0.15
+    voxel_m: float = 0.05
+    localize: str = "scan"
+    unknown_blocked: bool = True
+    unknown_clearance_m: float = 0.1
+
+    @property
+    def unknown_border_m(self) -> float:
+        """Border of the unknown grid around start and goal, m (each planner says which)."""
+        raise NotImplementedError
 
 
 def _check(cls_name: str, params: Any, positive: tuple[str, ...], nonneg: tuple[str, ...]) -> None:
@@ -78,26 +106,27 @@ class UnknownGrid:
     """Distance (m) from N-E cell centres to the prior map's never-observed (UNKNOWN) cells.
 
     Built once per episode over the box around start and goal (``margin_m`` border) at
-    ``resolution_m``: one vectorised ``occupancy_state`` query of every cell centre, then an
-    exact Euclidean distance transform, less half a cell diagonal (a lower bound on the
-    distance to the unknown cell's area). Outside the box everything counts as unknown (0 m).
+    ``resolution_m`` by the shared traversability rule
+    (:class:`~corobot_env.terrain.traversable.TraversableGrid`: one vectorised
+    ``occupancy_state`` query of every cell centre, ray-carving gaps closed as the truth closes
+    them, then an exact Euclidean distance transform between cell centres), so these policies
+    read unknown space as the suites' witnesses and the global planner do. Outside the box
+    everything counts as unknown (0 m).
     """
 
     def __init__(
         self, prior: Any, lo_ne: FloatArray, hi_ne: FloatArray, resolution_m: float, z: float
     ) -> None:
-        res = resolution_m
-        self.origin = np.floor(np.asarray(lo_ne, dtype=np.float64) / res) * res
-        self.resolution_m = res
-        shape = tuple(int(x) for x in np.ceil((np.asarray(hi_ne) - self.origin) / res))
-        centres = self.origin + (np.moveaxis(np.indices(shape), 0, -1) + 0.5) * res
-        unknown = prior_state(prior, centres, z) == Occupancy.UNKNOWN
-        self.unknown_fraction = float(unknown.mean()) if unknown.size else 0.0
-        if unknown.any():
-            edt = distance_transform_edt(~unknown, sampling=res) - 0.5 * res * math.sqrt(2.0)
-            self.distance = np.maximum(edt, 0.0)
-        else:
-            self.distance = np.full(shape, np.inf)
+        from corobot_env.terrain.traversable import Traversability, TraversableGrid
+
+        rule = Traversability(margin_m=0.0, unknown_clearance_m=0.0)
+        grid = TraversableGrid.of_map(
+            prior, lo_ne, hi_ne, rule, resolution_m=resolution_m, z_ned_m=z
+        )
+        self.origin = grid.origin_ne
+        self.resolution_m = grid.resolution_m
+        self.unknown_fraction = float((~grid.known).mean()) if grid.known.size else 0.0
+        self.distance = grid.unknown_m.astype(np.float64)
 
     def lookup(self, points_ne: npt.ArrayLike) -> FloatArray:
         """(..., 2) N-E m → (...,) distance to the nearest unknown cell (0 outside the box), m."""
@@ -143,7 +172,7 @@ class ObstacleField:
         context: gives the prior map (when ``map_access == "prior"``), beams and range limits.
         remember: keep every scan (online mapping) instead of only the latest one.
         voxel_m: voxel size of the kept scan points, m.
-        unknown_is_obstacle: with a prior map that knows what was never observed
+        unknown_blocked: with a prior map that knows what was never observed
             (:func:`knows_unknown`), those cells are obstacles too (see :meth:`prepare`).
         unknown_margin_m: border of the unknown grid around start and goal, m.
         unknown_clearance_m: the robot's centre keeps this from never-observed cells, m.
@@ -159,7 +188,7 @@ class ObstacleField:
         *,
         remember: bool,
         voxel_m: float = 0.05,
-        unknown_is_obstacle: bool = False,
+        unknown_blocked: bool = False,
         unknown_margin_m: float = 8.0,
         unknown_clearance_m: float = 0.1,
     ):
@@ -170,7 +199,7 @@ class ObstacleField:
         self.sensed = PointClearanceMap(planar=True, voxel_m=voxel_m)
         self._scan_tree: cKDTree | None = None  # the latest scan's N-E points (not remembering)
         self.use_unknown = bool(
-            unknown_is_obstacle and self.prior is not None and knows_unknown(self.prior)
+            unknown_blocked and self.prior is not None and knows_unknown(self.prior)
         )
         self.unknown_margin_m = unknown_margin_m
         self.unknown_offset_m = context.footprint_radius_m - unknown_clearance_m
@@ -291,7 +320,7 @@ class ObstacleFieldPolicy:
     set ``self.params`` (with ``voxel_m`` and ``goal_tolerance_m``) before calling these.
     """
 
-    params: Any
+    params: ObstacleFieldParams
 
     def _start_episode(self, context: PolicyContext | None) -> None:
         self.context = context if context is not None else PolicyContext()
@@ -301,14 +330,12 @@ class ObstacleFieldPolicy:
             self.context,
             remember=online,
             voxel_m=self.params.voxel_m,
-            unknown_is_obstacle=getattr(self.params, "unknown_is_obstacle", False),
-            unknown_margin_m=getattr(
-                self.params, "unknown_margin_m", getattr(self.params, "grid_margin_m", 8.0)
-            ),
-            unknown_clearance_m=getattr(self.params, "unknown_clearance_m", 0.1),
+            unknown_blocked=self.params.unknown_blocked,
+            unknown_margin_m=self.params.unknown_border_m,
+            unknown_clearance_m=self.params.unknown_clearance_m,
         )
         self.localizer: Any = None
-        if getattr(self.params, "localize", "none") == "scan":
+        if self.params.localize == "scan":
             from corobot_env.baselines.localize import Localizer  # RHC's, same defaults
 
             self.localizer = Localizer()

@@ -13,7 +13,7 @@ truth seen through :class:`ArrayMap`) is sampled at the cell centres of an N-E l
    stripes of UNKNOWN across open ground far from the sensor, and a start or a passage that the
    truth calls free reads as unknown to every policy. A map that observes no free space
    (``occupancy_informative`` False) treats nothing as unknown unless
-   ``unknown_is_obstacle_without_free_space`` asks it to.
+   ``unknown_blocked_without_free_space`` asks it to.
 
 The suites' generator proves every scenario with it (a *witness* polyline through traversable
 cells, :func:`witness_holds`), ``corobot worlds check`` re-proves the witnesses with it, and the
@@ -68,13 +68,13 @@ class Traversability:
         unknown_clearance_m: a traversable centre's least distance from never-observed space,
             m (the env ends an episode when the centre leaves observed free space).
         close_gap_m: ray-carving gaps up to this wide are closed before reading unknown space.
-        unknown_is_obstacle: never-observed space is not traversable (False: it is free).
+        unknown_blocked: never-observed space is not traversable (False: it is free).
     """
 
     margin_m: float
     unknown_clearance_m: float = 0.1
     close_gap_m: float = CLOSE_GAP_M
-    unknown_is_obstacle: bool = True
+    unknown_blocked: bool = True
 
     def __post_init__(self) -> None:
         for name in ("margin_m", "unknown_clearance_m", "close_gap_m"):
@@ -134,7 +134,7 @@ class TraversableGrid:
         kn = np.asarray(known, dtype=bool)
         if clear.shape != kn.shape or clear.ndim != 2:
             raise TerrainError(f"clearance {clear.shape} and known {kn.shape}: one (H, W) grid")
-        if not rule.unknown_is_obstacle:
+        if not rule.unknown_blocked:
             kn = np.ones_like(kn)
         if kn.all():
             unk = np.full(kn.shape, np.inf, dtype=np.float32)
@@ -153,7 +153,7 @@ class TraversableGrid:
         *,
         resolution_m: float = GRID_RES_M,
         z_ned_m: float = 0.0,
-        unknown_is_obstacle_without_free_space: bool = False,
+        unknown_blocked_without_free_space: bool = False,
     ) -> TraversableGrid:
         """Sample a map over the box [lo, hi] (N-E m; origin snapped to the lattice).
 
@@ -165,7 +165,7 @@ class TraversableGrid:
             rule: the rule.
             resolution_m: cell size, m.
             z_ned_m: Down of the queries of a 3-D-only map, m.
-            unknown_is_obstacle_without_free_space: a map that observes no free space
+            unknown_blocked_without_free_space: a map that observes no free space
                 (``occupancy_informative`` False) has everything unknown (else everything known).
         """
         res = float(resolution_m)
@@ -185,7 +185,7 @@ class TraversableGrid:
             if informative:
                 state[r0 : r0 + ne.shape[0]] = map_state(clearance_map, ne, z_ned_m)
         if not informative:
-            fill = UNKNOWN if unknown_is_obstacle_without_free_space else FREE
+            fill = UNKNOWN if unknown_blocked_without_free_space else FREE
             state[:] = np.where(clear <= 0.0, OCCUPIED, fill)
         radius = round(rule.close_gap_m / (2.0 * res))
         known = close_gaps(state == FREE, state == OCCUPIED, radius)

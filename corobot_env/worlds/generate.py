@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from corobot_env.core import robot
 from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.terrain.traversable import (
     Traversability,
@@ -89,12 +90,8 @@ def hard_max_shortest_m() -> float:
     The registered ``Corobot-RHC-v0`` ends an episode after ``MAX_EPISODE_STEPS`` control
     periods; a scenario an ideal robot cannot finish in time measures nothing.
     """
-    from corobot_env import MAX_EPISODE_STEPS
-    from corobot_env.envs.corobot_rhc import EnvConfig
-    from corobot_env.envs.kinematics import DiffDriveParams
-
-    limit_s = MAX_EPISODE_STEPS * EnvConfig().control_period_s
-    return round(HARD_TIME_SHARE * DiffDriveParams().max_speed_mps * limit_s, 4)
+    limit_s = robot.MAX_EPISODE_STEPS * robot.CONTROL_PERIOD_S
+    return round(HARD_TIME_SHARE * robot.MAX_WHEEL_SPEED_MPS * limit_s, 4)
 
 
 def inflation_m() -> float:
@@ -131,7 +128,7 @@ def truth_grid(world: World, inflation: float | None = None) -> TraversableGrid:
     key = f"truth_grid:{infl!r}"
     if key not in world._memo:
         clear = np.sqrt(world.clearance_sq.astype(np.float32)) * np.float32(world.resolution_m)
-        rule = Traversability(infl, 0.0, 0.0, unknown_is_obstacle=False)
+        rule = Traversability(infl, 0.0, 0.0, unknown_blocked=False)
         grid = TraversableGrid.from_arrays(
             world.truth.origin_ne, world.resolution_m, clear, world.free, rule
         )
