@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -112,4 +113,11 @@ def _check(args: argparse.Namespace) -> int:
     suite = load_suite(args.suite, check_world=True)
     report = verify_suite(suite)
     print(json.dumps(report, indent=1))
+    if not report["all_proved"]:
+        failed = report["failed"]
+        print(
+            f"corobot worlds check: {suite.name}: {len(failed)} scenario(s) no longer hold: "
+            + ", ".join(failed),
+            file=sys.stderr,
+        )
     return 0 if report["all_proved"] else 1

@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from corobot_env.cli import main
@@ -36,6 +37,19 @@ def test_thesis_suite_for_the_small_world_and_its_check(
     capsys.readouterr()
     assert main(["worlds", "check", str(tmp_path / "thesis.json")]) == 0
     assert json.loads(capsys.readouterr().out)["all_proved"] is True
+    # a witness moved onto an occupied cell: the check fails and names that scenario
+    data = json.loads((tmp_path / "thesis.json").read_text())
+    from corobot_env.worlds import load_world
+
+    world = load_world("small-test")
+    occ = world.truth.origin_ne + (np.argwhere(world.truth.occupied)[0] + 0.5) * 0.05
+    victim = data["scenarios"][0]
+    victim["witness"] = [victim["witness"][0], occ.round(4).tolist(), victim["witness"][-1]]
+    (tmp_path / "broken.json").write_text(json.dumps(data))
+    assert main(["worlds", "check", str(tmp_path / "broken.json")]) == 1
+    out = capsys.readouterr()
+    assert json.loads(out.out)["failed"] == [victim["id"]]
+    assert victim["id"] in out.err and "no longer hold" in out.err
 
 
 def test_bad_input_is_one_clear_line(capsys: pytest.CaptureFixture) -> None:
