@@ -10,7 +10,9 @@ Three figures, each printed with the machine's load average beside it:
    Δφh = 15°; 343 paths) on the synthetic campus of ``bench_rhc.py`` (raw points, planar
    :class:`PointClearanceMap`), the leaves ranked by the cost-to-go field's lookups
    (``RHCPlanner.plan(..., cost_to_go=field.lookup)``): median of ``Plan.plan_ms`` (wall) over
-   random free poses with random headings. The thesis's own cost is timed beside it.
+   random free poses connected to the goal (not inside a closed outline, where every leaf is
+   cut off and the fallback tries all headings) with random headings. The thesis's own cost
+   is timed beside it, on the same poses.
 2. **The field**: :func:`corobot_env.baselines.global_plan.cost_to_go` (Dijkstra,
    ``skimage.graph.MCP_Geometric``) on a 40 m × 40 m grid at 5 cm (640,000 cells) of the same
    campus, the grid already sampled (:class:`TraversableGrid`); and the sampling itself.
@@ -30,6 +32,7 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -53,12 +56,18 @@ def load() -> str:
     return f"load {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"
 
 
-def free_poses(cmap: PointClearanceMap, n: int, rng: np.random.Generator, box: float) -> list:
+def free_poses(
+    cmap: PointClearanceMap, n: int, rng: np.random.Generator, box: float, field: Any = None
+) -> list:
+    """Random poses clear of the margin (and, with a field, connected to its goal)."""
     out = []
     while len(out) < n:
         p = np.array([rng.uniform(-box, box), rng.uniform(-box, box), 0.0])
-        if float(cmap.distance(p[None, :])[0]) > MARGIN + 0.1:
-            out.append((p, float(rng.uniform(-np.pi, np.pi))))
+        if float(cmap.distance(p[None, :])[0]) <= MARGIN + 0.1:
+            continue
+        if field is not None and not field.reachable(p[:2]):
+            continue  # inside a closed outline: no episode plans from there
+        out.append((p, float(rng.uniform(-np.pi, np.pi))))
     return out
 
 
@@ -68,7 +77,7 @@ def bench_rhc(cmap: PointClearanceMap, reps: int, rng: np.random.Generator) -> d
         cmap, [0.0, 0.0], goal[:2], margin_m=MARGIN
     )
     planner = RHCPlanner()
-    poses = free_poses(cmap, reps, rng, 15.0)
+    poses = free_poses(cmap, reps, rng, 15.0, field)
     guided, thesis = [], []
     for p, psi in poses:
         guided.append(planner.plan(cmap, p, psi, goal, cost_to_go=field.lookup).plan_ms)
