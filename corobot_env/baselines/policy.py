@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import pickle
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, runtime_checkable
@@ -162,58 +161,3 @@ def goal_ned(observation: Observation) -> npt.NDArray[np.float64]:
     n, e, psi = (float(x) for x in np.asarray(observation["pose"], dtype=np.float64)[:3])
     rng, bearing = (float(x) for x in np.asarray(observation["goal"], dtype=np.float64)[:2])
     return np.array([n + rng * math.cos(psi + bearing), e + rng * math.sin(psi + bearing)])
-
-
-class SB3Policy:
-    """A stable-baselines3 model behind the :class:`Policy` protocol.
-
-    Args:
-        model: anything with ``predict(obs, deterministic=True) -> (action, state)``.
-        vecnormalize: an SB3 ``VecNormalize`` whose ``normalize_obs`` the model was trained
-            with, or None.
-        deterministic: passed to ``predict``.
-    """
-
-    def __init__(self, model: Any, vecnormalize: Any = None, *, deterministic: bool = True):
-        if not callable(getattr(model, "predict", None)):
-            raise BaselineError(f"SB3Policy needs a model with predict(), got {type(model)}")
-        self.model, self.vecnormalize, self.deterministic = model, vecnormalize, deterministic
-        self.context = PolicyContext()
-
-    @classmethod
-    def load(cls, path: str, algo: str = "PPO", vecnormalize_path: str | None = None) -> SB3Policy:
-        """Load a saved SB3 model (and VecNormalize statistics); needs the ``rl`` extra."""
-        try:
-            import stable_baselines3 as sb3
-            from stable_baselines3.common.vec_env import VecNormalize
-        except ImportError as exc:
-            raise BaselineError(
-                "SB3Policy.load needs stable-baselines3: pip install 'corobot-env[rl]'"
-            ) from exc
-        algo_cls = getattr(sb3, algo, None)
-        if algo_cls is None:
-            raise BaselineError(f"stable-baselines3 has no algorithm {algo!r} (e.g. 'PPO', 'SAC')")
-        model = algo_cls.load(path, device="cpu")
-        vecnorm = None
-        if vecnormalize_path is not None:
-            with open(vecnormalize_path, "rb") as fh:
-                vecnorm = pickle.load(fh)  # what VecNormalize.load does, without a venv
-            if not isinstance(vecnorm, VecNormalize):
-                raise BaselineError(f"{vecnormalize_path} does not hold a VecNormalize")
-            vecnorm.training = False
-        return cls(model, vecnorm)
-
-    def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
-        """Start an episode (a feed-forward SB3 model keeps no episode state)."""
-        self.context = context if context is not None else PolicyContext()
-
-    def act(self, observation: Observation) -> npt.NDArray[np.float32]:
-        """``predict`` on the (normalised) observation, clipped to [−1, 1] float32 (2,)."""
-        obs: Any = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
-        if self.vecnormalize is not None:
-            obs = self.vecnormalize.normalize_obs(obs)
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
-        action = np.asarray(action, dtype=np.float32).reshape(-1)
-        if action.shape != (2,) or not np.all(np.isfinite(action)):
-            raise BaselineError(f"the SB3 model returned action {action!r}; expected 2 finite")
-        return np.clip(action, -1.0, 1.0).astype(np.float32)

@@ -15,6 +15,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot train``."""
@@ -25,7 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument("--config", type=Path, default=None, help="TOML or JSON train config")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs (default 2)")
-    parser.add_argument("--vec-env", choices=("subproc", "dummy"), default=None)
+    parser.add_argument(
+        "--vec-env", choices=("subproc", "dummy", "batched"), default=None,
+        help="envs in worker processes (subproc), in this one (dummy), or one batched "
+        "simulator for all (batched); default: config's",
+    )  # fmt: skip
     parser.add_argument(
         "--resume",
         type=Path,
@@ -34,7 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="continue from this checkpoint (.zip, stem or run folder)",
     )
     parser.add_argument("--max-wall-s", type=float, default=None, help="stop after this, s")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--quiet", "--no-progress", dest="no_progress", action="store_true",
+        help="no progress bar (--no-progress: the same, its older name)",
+    )  # fmt: skip
 
 
 def build_config(args: argparse.Namespace) -> Any:
@@ -80,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         f"({cfg.n_envs} envs, {cfg.vec_env})"
     )
     print(
-        f"wrote {result.model_path} (+ .vecnormalize.pkl, .json)"
+        f"wrote {result.model_path} (+ .vecnormalize.npz, .json)"
         + (f", best {result.best_path}" if result.best_path else "")
         + (f", curve {result.curve_path}" if result.curve_path else "")
     )

@@ -31,6 +31,7 @@ shared ones (:mod:`corobot_env.core.margins`), recorded in each suite:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -467,6 +468,37 @@ THESIS_NOTES = (
     "map at prior_margin_m (the policies' rule). Train scenarios: further such A, "
     "at least 5 m apart."
 )
+
+
+def rewitness_suite(suite: Suite, world: World | None = None) -> tuple[Suite, list[str]]:
+    """The suite with a fresh witness on every scenario that still has one, and the ids dropped.
+
+    For suites not drawn by :func:`generate_suites` (``worlds suites --world SRC``): each
+    scenario keeps its id, start, goal and ``shortest_m``; one with no witness under the current
+    rule is dropped and named (recorded in ``generator.rewitness``).
+    """
+    from corobot_env.worlds.load import load_world
+
+    world = world or load_world(suite.world)
+    kept, dropped = [], []
+    for s in suite.scenarios:
+        found = find_witness(world, s.start[:2], s.goal, suite.map_access)
+        if found is None:
+            dropped.append(s.id)
+            continue
+        w = tuple((float(p[0]), float(p[1])) for p in found[0])
+        kept.append(dataclasses.replace(s, witness=w))
+    if not kept:
+        raise WorldError(f"suite {suite.name!r}: no scenario has a witness under the rule")
+    extra = dict(suite.extra)
+    gen = dict(extra.get("generator", {}))
+    gen.pop("prior_slack_m", None)
+    gen["unknown_clearance_m"] = UNKNOWN_CLEARANCE_M
+    gen["rewitness"] = {"kept": len(kept), "dropped": dropped}
+    extra["generator"] = gen
+    margin = prior_margin_m() if suite.map_access == "prior" else None
+    out = dataclasses.replace(suite, scenarios=tuple(kept), extra=extra, prior_margin_m=margin)
+    return out, dropped
 
 
 def verify_suite(suite: Suite, world: World | None = None) -> dict[str, Any]:
