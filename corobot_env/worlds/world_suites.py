@@ -195,8 +195,8 @@ def is_corpus(name_or_path: str | os.PathLike[str]) -> bool:
     """True when the suite file is a corpus suite (a list of member suites)."""
     try:
         data = json.loads(suite_path(name_or_path).read_text())
-    except (OSError, json.JSONDecodeError, WorldError):
-        return False
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, WorldError):
+        return False  # not a readable corpus file: load_suite says what is wrong with it
     return isinstance(data, dict) and CORPUS_KEY in data
 
 
