@@ -3,7 +3,7 @@
 A suite file::
 
     {"world": "freiburg-campus", "world_hash": "…", "anchor": {"lat": …, "lon": …,
-     "heading_deg": …}, "inflation_m": 0.4086, "prior_margin_m": 0.4796 | null,
+     "heading_deg": …}, "inflation_m": 0.4086, "prior_margin_m": 0.4086 | null,
      "map_access": "prior" | "online",
      "scenarios": [{"id": "…", "split": "train" | "test", "start": [N, E, yaw],
                     "goal": [N, E], "shortest_m": …, "difficulty": …,

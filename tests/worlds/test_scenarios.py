@@ -230,8 +230,11 @@ def test_only_one_suite_draws_the_stream_of_a_full_run(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["campus-easy", "campus-hard", "thesis"])
-def test_worlds_check_passes_on_every_shipped_suite(name: str, campus_world: World) -> None:
-    report = verify_suite(load_suite(name), campus_world)
+@pytest.mark.parametrize("name", [n for n in shipped_suites() if not n.startswith("corpus-")])
+def test_worlds_check_passes_on_every_shipped_suite(name: str) -> None:
+    """Every shipped suite (the corpus suites are lists of these) re-proves its witnesses."""
+    suite = load_suite(name)
+    assert all(len(s.witness) >= 2 for s in suite.scenarios)
+    report = verify_suite(suite)
     assert report["failed"] == [] and report["all_proved"]
-    assert len(report["scenarios"]) == len(load_suite(name).scenarios)
+    assert len(report["scenarios"]) == len(suite.scenarios)
