@@ -51,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"
     )
+    parser.add_argument(
+        "--robot", default=None, help="robot profile (default: the suite's, else corobot)"
+    )
 
 
 def parse_policy(spec: str) -> tuple[str, str | None]:
@@ -124,8 +127,17 @@ def run(args: argparse.Namespace) -> int:
         suite_name = suites[0].name
     plan = [(s, _episodes(s, args.split, args.episodes, args.seed0)) for s in suites]
     total = sum(len(e) for _, e in plan)
-    env_kw = {"max_episode_steps": args.max_steps} if args.max_steps else {}
+    from corobot_env.evaluation.bench import suite_env_kwargs
+
+    env_kw: dict[str, Any] = suite_env_kwargs(suites[0])  # the suite's rules (BARN: jackal …)
+    if args.max_steps:
+        env_kw["max_episode_steps"] = args.max_steps
+    if args.robot:
+        env_kw["robot"] = args.robot
+    w0 = time.perf_counter()
     env = make_corobot_env(suites[0].world, **env_kw)
+    world_s = time.perf_counter() - w0
+    print(f"  world {suites[0].world} (build or cache load) {world_s:.1f} s", flush=True)
     policy, name, loaded = make_policy(args.policy, env)
     print(f"corobot eval: {name} on {suite_name} ({args.split}), {total} episodes", flush=True)
     t0 = time.perf_counter()
@@ -195,6 +207,8 @@ def _command(args: argparse.Namespace) -> str:
     parts = ["corobot", "eval", "--policy", args.policy, "--suite", str(args.suite)]
     if args.episodes is not None:
         parts += ["--episodes", str(args.episodes)]
+    if getattr(args, "robot", None):
+        parts += ["--robot", args.robot]
     parts += ["--split", args.split, "--seed0", str(args.seed0), "--out", str(args.out)]
     return shlex.join(parts)
 

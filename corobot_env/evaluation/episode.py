@@ -16,7 +16,7 @@ import time
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -27,6 +27,10 @@ from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.evaluation import metrics
 from corobot_env.evaluation.clearance import TruthClearance
 from corobot_env.evaluation.errors import EvaluationError
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Scenario
+
 
 _TRUTH_CACHE: weakref.WeakKeyDictionary[Any, TruthClearance] = weakref.WeakKeyDictionary()
 #: Per-step hook ``on_step(step, obs, action, info)``: ``step`` counts env steps from 1,
@@ -112,7 +116,7 @@ class EpisodeResult:
         return out
 
 
-def policy_context(env: Any, scenario: Any, map_access: str) -> PolicyContext:
+def policy_context(env: Any, scenario: Scenario, map_access: str) -> PolicyContext:
     """What a policy may know about ``env`` and ``scenario`` (same for every policy).
 
     The env's own ``policy_context(map_access=…)`` when it has one; else the context is
@@ -138,6 +142,7 @@ def policy_context(env: Any, scenario: Any, map_access: str) -> PolicyContext:
         "control_period_s": float(period),
         "map_access": map_access,
     }
+    kwargs.update(_profile_context(base))
     beams = _attr(base, "beam_angles_rad", None)
     beams = _attr(base, "beam_angles", None) if beams is None else beams
     if beams is not None:
@@ -147,6 +152,27 @@ def policy_context(env: Any, scenario: Any, map_access: str) -> PolicyContext:
     if map_access == "prior":
         kwargs["prior_map"] = base.world.prior()
     return PolicyContext(**kwargs)
+
+
+def _profile_context(base: Any) -> dict[str, Any]:
+    """Context fields from the env's robot profile and LIDAR (empty for an env without them)."""
+    out: dict[str, Any] = {}
+    lidar = _attr(base, "lidar", None)
+    if lidar is not None and hasattr(lidar, "mount_x_m"):
+        out["lidar_mount"] = (lidar.mount_x_m, lidar.mount_y_m, lidar.mount_yaw_rad)
+        out["range_min_m"] = float(lidar.range_min_m)
+        out["range_max_m"] = float(lidar.range_max_m)
+    robot = _attr(base, "robot", None)
+    if isinstance(robot, str) and robot != "corobot":
+        from corobot_env.envs.robots import robot_profile
+
+        profile = robot_profile(robot)
+        out["robot"] = robot
+        out["footprint_radius_m"] = profile.planner_radius_m
+        out["safety_margin_m"] = profile.safety_margin_m
+        out["cruise_speed_mps"] = profile.cruise_speed_mps
+        out["max_wheel_accel_mps2"] = _drive(base).max_wheel_accel_mps2
+    return out
 
 
 def _attr(base: Any, name: str, default: Any) -> Any:
@@ -207,7 +233,7 @@ def _fused_pose(obs: Any, info: dict[str, Any]) -> npt.NDArray[np.float64]:
 def run_episode(
     env: Any,
     policy: Policy,
-    scenario: Any,
+    scenario: Scenario,
     seed: int,
     *,
     map_access: str = "prior",
@@ -234,8 +260,12 @@ def run_episode(
             (``step`` from 1; e.g. a demo's overlay or progress). Outside the ``act`` timing;
             it must not change the env or the policy if the result is to stay reproducible.
     """
-    obs, info = env.reset(seed=int(seed), options={"scenario": scenario})
+    options: dict[str, Any] = {"scenario": scenario}
+    if getattr(scenario, "world", ""):  # a scenario on its own world (e.g. a BARN suite's)
+        options["world"] = scenario.world
+    obs, info = env.reset(seed=int(seed), options=options)
     base = getattr(env, "unwrapped", env)
+    _check_scenario_world(base, scenario)
     ctx = context if context is not None else policy_context(env, scenario, map_access)
     policy.reset(seed=int(seed), context=ctx)
     poses, fused = [_truth_pose(info, base)], [_fused_pose(obs, info)]
@@ -260,10 +290,22 @@ def run_episode(
     return replace(result, fused_trajectory=np.array(fused))
 
 
+def _check_scenario_world(base: Any, scenario: Any) -> None:
+    """Raise when a scenario names its world's hash and the env's world is another."""
+    want = getattr(scenario, "world_hash", "")
+    world = getattr(base, "world", None)
+    have = getattr(getattr(world, "meta", None), "world_hash", None)
+    if want and have is not None and have != want:
+        raise EvaluationError(
+            f"scenario {scenario.id!r}: world {scenario.world!r} has hash {have}, but the "
+            f"scenario was made on {want}; regenerate the suite"
+        )
+
+
 def _result(
     traj: npt.NDArray[np.float64],
     ctx: PolicyContext,
-    scenario: Any,
+    scenario: Scenario,
     truth: TruthClearance,
     outcome: tuple[bool, bool, bool, list[float]],
     names: tuple[str, str, str, int],

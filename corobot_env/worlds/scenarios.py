@@ -20,8 +20,14 @@ cells traversable for the Corobot (:mod:`corobot_env.terrain.traversable`) on th
 ``prior_margin_m`` (m from the prior map's surface) is the policies' margin at which every
 scenario's witness holds on the prior map; it is required for ``map_access="prior"`` and may
 be null for ``"online"``. Loading checks both against the shared margin: a suite proved closer than
-footprint + d_s is rejected. Extra keys (``generator``, ``notes``) are allowed only at
+footprint + d_s is rejected. Extra keys (``generator``, ``notes``, ``name``) are allowed only at
 the top level, where the generator records its seed and parameters.
+
+Two optional parts serve suites over many worlds (BARN, :mod:`.barn`): a scenario may carry
+its own ``"world"`` (name or path) and ``"world_hash"``, which episodes then run on instead of
+the suite's ``world`` (the first scenario's); and a top-level ``"env"`` object
+(``robot``, ``goal_tolerance_m``, ``time_limit_s``) fixes the env settings the suite's rules
+need (:attr:`Suite.env_kwargs`); its robot's footprint + d_s is the least ``inflation_m``.
 """
 
 from __future__ import annotations
@@ -35,15 +41,20 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from corobot_env.core.margins import SAFETY_DISTANCE_M
-from corobot_env.core.robot import footprint_radius_m
+from corobot_env.core.margins import SAFETY_DISTANCE_M, proof_margin_m
+from corobot_env.core.robot import ROBOT_FOOTPRINTS, footprint_radius_m
 from corobot_env.worlds.errors import WorldError
 
 SUITE_KEYS = frozenset(
     {"world", "world_hash", "anchor", "inflation_m", "prior_margin_m", "map_access", "scenarios"}
 )
-OPTIONAL_KEYS = frozenset({"generator", "notes", "name"})
+OPTIONAL_KEYS = frozenset({"generator", "notes", "name", "env"})
 SCENARIO_KEYS = frozenset({"id", "split", "start", "goal", "shortest_m", "difficulty"})
+#: A scenario may name its own world (and that world's hash); the suite's world otherwise.
+SCENARIO_OPTIONAL = frozenset({"world", "world_hash"})
+#: ``env`` (top level): Corobot-RHC-v0 settings the suite's rules fix.
+ENV_KEYS = frozenset({"robot", "goal_tolerance_m", "time_limit_s"})
+#: Optional scenario keys that are not strings: the witness polyline.
 SCENARIO_OPTIONAL_KEYS = frozenset({"witness"})
 ANCHOR_KEYS = frozenset({"lat", "lon", "heading_deg"})
 SPLITS = ("train", "test")
@@ -63,6 +74,8 @@ class Scenario:
         difficulty: ``shortest_m`` / straight-line distance (≥ 1).
         witness: ((N, E), …) polyline start → goal proved traversable (see the module
             docstring), m; empty when the file has none.
+        world: the scenario's own world (name or path; "" = the suite's world).
+        world_hash: that world's hash ("" when the scenario uses the suite's world).
     """
 
     id: str
@@ -71,6 +84,8 @@ class Scenario:
     goal: tuple[float, float]
     shortest_m: float
     difficulty: float
+    world: str = ""
+    world_hash: str = ""
     witness: tuple[tuple[float, float], ...] = ()
 
     @property
@@ -134,20 +149,24 @@ class Suite:
         out.update(self.extra)
         return out
 
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """``Corobot-RHC-v0`` keyword arguments the suite's rules fix (its ``env`` key).
+
+        ``time_limit_s`` becomes ``max_episode_steps`` at the env's default 0.1 s period.
+        """
+        env = dict(self.extra.get("env") or {})
+        limit = env.pop("time_limit_s", None)
+        if limit is not None:
+            env["max_episode_steps"] = round(float(limit) / 0.1)
+        return env
+
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the suite as indented JSON; returns the path."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(self.to_json(), indent=1) + "\n")
         return path
-
-
-def _scenario_json(s: Scenario) -> dict[str, Any]:
-    out = {**asdict(s), "start": list(s.start), "goal": list(s.goal)}
-    out.pop("witness")
-    if s.witness:
-        out["witness"] = [list(p) for p in s.witness]
-    return out
 
 
 def shipped_suites() -> list[str]:
@@ -256,14 +275,50 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
     )
 
 
-def required_margin_m() -> float:
-    """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use."""
-    return round(footprint_radius_m() + SAFETY_DISTANCE_M, 4)
+def required_margin_m(robot: str | None = None) -> float:
+    """Footprint circumscribed radius + d_s (m, 4 decimals): the least margin a suite may use.
+
+    ``robot``: a robot profile's name (:data:`corobot_env.core.robot.ROBOT_FOOTPRINTS`; None:
+    the Corobot, whose d_s is :data:`corobot_env.core.margins.SAFETY_DISTANCE_M`).
+    """
+    if robot is None:
+        return round(footprint_radius_m() + SAFETY_DISTANCE_M, 4)
+    if robot not in ROBOT_FOOTPRINTS:
+        raise WorldError(f"unknown robot {robot!r}; known robots: {', '.join(ROBOT_FOOTPRINTS)}")
+    return proof_margin_m(robot)
+
+
+def _scenario_json(s: Scenario) -> dict[str, Any]:
+    out = {**asdict(s), "start": list(s.start), "goal": list(s.goal)}
+    for key in SCENARIO_OPTIONAL:
+        if not out[key]:
+            del out[key]
+    out.pop("witness")
+    if s.witness:
+        out["witness"] = [list(p) for p in s.witness]
+    return out
+
+
+def _env_rules(data: dict[str, Any], where: str) -> str | None:
+    """Validate the optional ``env`` object; returns its robot (None: the default robot)."""
+    env = data.get("env")
+    if env is None:
+        return None
+    if not isinstance(env, dict):
+        raise WorldError(f"{where}: 'env' must be an object with keys from {sorted(ENV_KEYS)}")
+    _check_keys(env, frozenset(), ENV_KEYS, f"{where}: env")
+    for key in ("goal_tolerance_m", "time_limit_s"):
+        if key in env and _number(env[key], f"{where}: env.{key}") <= 0:
+            raise WorldError(f"{where}: env.{key} must be > 0")
+    robot = env.get("robot")
+    if robot is not None and not isinstance(robot, str):
+        raise WorldError(f"{where}: env.robot must be a robot profile name")
+    return robot
 
 
 def _margins(data: dict[str, Any], where: str) -> tuple[float, float | None]:
     """``(inflation_m, prior_margin_m)``, each checked against :func:`required_margin_m`."""
-    need = required_margin_m()
+    need = required_margin_m(_env_rules(data, where))
     inflation = _number(data["inflation_m"], f"{where}: inflation_m")
     if inflation < need - 1e-9:
         raise WorldError(
@@ -312,7 +367,10 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
 def _parse_scenario(s: Any, where: str) -> Scenario:
     if not isinstance(s, dict):
         raise WorldError(f"{where}: a scenario is a JSON object")
-    _check_keys(s, SCENARIO_KEYS, SCENARIO_OPTIONAL_KEYS, where)
+    _check_keys(s, SCENARIO_KEYS, SCENARIO_OPTIONAL | SCENARIO_OPTIONAL_KEYS, where)
+    for key in SCENARIO_OPTIONAL:
+        if key in s and not isinstance(s[key], str):
+            raise WorldError(f"{where}: {key!r} must be a string (a world name or path; hash)")
     if not isinstance(s["id"], str) or not s["id"]:
         raise WorldError(f"{where}: 'id' must be a non-empty string")
     if s["split"] not in SPLITS:
@@ -335,4 +393,6 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
         shortest_m=shortest,
         difficulty=difficulty,
         witness=tuple((p[0], p[1]) for p in witness),
+        world=s.get("world", ""),
+        world_hash=s.get("world_hash", ""),
     )
