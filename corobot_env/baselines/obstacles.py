@@ -17,11 +17,10 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from corobot_env.baselines.errors import BaselineError
-from corobot_env.baselines.maps import Occupancy, PointClearanceMap, scan_points_ned
+from corobot_env.baselines.maps import PointClearanceMap, scan_points_ned
 from corobot_env.baselines.policy import Observation, PolicyContext, goal_ned
 from corobot_env.envs.kinematics import (
     DiffDriveParams,
@@ -110,26 +109,27 @@ class UnknownGrid:
     """Distance (m) from N-E cell centres to the prior map's never-observed (UNKNOWN) cells.
 
     Built once per episode over the box around start and goal (``margin_m`` border) at
-    ``resolution_m``: one vectorised ``occupancy_state`` query of every cell centre, then an
-    exact Euclidean distance transform, less half a cell diagonal (a lower bound on the
-    distance to the unknown cell's area). Outside the box everything counts as unknown (0 m).
+    ``resolution_m`` by the shared traversability rule
+    (:class:`~corobot_env.terrain.traversable.TraversableGrid`: one vectorised
+    ``occupancy_state`` query of every cell centre, ray-carving gaps closed as the truth closes
+    them, then an exact Euclidean distance transform between cell centres), so these policies
+    read unknown space as the suites' witnesses and the global planner do. Outside the box
+    everything counts as unknown (0 m).
     """
 
     def __init__(
         self, prior: Any, lo_ne: FloatArray, hi_ne: FloatArray, resolution_m: float, z: float
     ) -> None:
-        res = resolution_m
-        self.origin = np.floor(np.asarray(lo_ne, dtype=np.float64) / res) * res
-        self.resolution_m = res
-        shape = tuple(int(x) for x in np.ceil((np.asarray(hi_ne) - self.origin) / res))
-        centres = self.origin + (np.moveaxis(np.indices(shape), 0, -1) + 0.5) * res
-        unknown = prior_state(prior, centres, z) == Occupancy.UNKNOWN
-        self.unknown_fraction = float(unknown.mean()) if unknown.size else 0.0
-        if unknown.any():
-            edt = distance_transform_edt(~unknown, sampling=res) - 0.5 * res * math.sqrt(2.0)
-            self.distance = np.maximum(edt, 0.0)
-        else:
-            self.distance = np.full(shape, np.inf)
+        from corobot_env.terrain.traversable import Traversability, TraversableGrid
+
+        rule = Traversability(margin_m=0.0, unknown_clearance_m=0.0)
+        grid = TraversableGrid.of_map(
+            prior, lo_ne, hi_ne, rule, resolution_m=resolution_m, z_ned_m=z
+        )
+        self.origin = grid.origin_ne
+        self.resolution_m = grid.resolution_m
+        self.unknown_fraction = float((~grid.known).mean()) if grid.known.size else 0.0
+        self.distance = grid.unknown_m.astype(np.float64)
 
     def lookup(self, points_ne: npt.ArrayLike) -> FloatArray:
         """(..., 2) N-E m → (...,) distance to the nearest unknown cell (0 outside the box), m."""

@@ -1,4 +1,8 @@
-"""Every policy by name: ``make_policy("rhc" | "dwa" | "astar-pp" | "apf" | "ppo", **kwargs)``.
+"""Every policy by name: ``make_policy(NAME, **kwargs)``, NAME one of :data:`POLICIES`.
+
+``rhc`` is the thesis tree search guided by a cost-to-go on the policy's map
+(:mod:`~corobot_env.baselines.rhc_guided`, the default policy); ``rhc-thesis`` is the thesis's
+own cost (straight-line distance to the goal), exactly as the thesis ran it.
 
 Each name builds its policy with no arguments (defaults from the
 :class:`~corobot_env.baselines.policy.PolicyContext` given at ``reset``); keyword arguments go
@@ -12,7 +16,7 @@ is run); without a model it raises a
 :class:`~corobot_env.baselines.errors.BaselineError` that says how to get one.
 
 >>> sorted(POLICIES)
-['apf', 'astar-pp', 'dwa', 'ppo', 'rhc']
+['apf', 'astar-pp', 'dwa', 'mppi', 'ppo', 'rhc', 'rhc-thesis']
 >>> type(make_policy("dwa")).__name__
 'DWAPolicy'
 """
@@ -30,9 +34,11 @@ from corobot_env.core.errors import CorobotError
 
 #: name → (module, class) of each constructible policy.
 POLICIES: dict[str, tuple[str, str]] = {
-    "rhc": ("corobot_env.baselines.rhc_policy", "RHCPolicy"),
+    "rhc": ("corobot_env.baselines.rhc_guided", "GuidedRHCPolicy"),
+    "rhc-thesis": ("corobot_env.baselines.rhc_policy", "RHCPolicy"),
     "dwa": ("corobot_env.baselines.dwa", "DWAPolicy"),
     "astar-pp": ("corobot_env.baselines.astar_pp", "AStarPPPolicy"),
+    "mppi": ("corobot_env.baselines.mppi", "MPPIPolicy"),
     "apf": ("corobot_env.baselines.apf", "ApfPolicy"),
     "ppo": ("corobot_env.baselines.rl.sb3_policy", "SB3Policy"),
 }

@@ -3,20 +3,25 @@
 A suite file::
 
     {"world": "freiburg-campus", "world_hash": "…", "anchor": {"lat": …, "lon": …,
-     "heading_deg": …}, "inflation_m": 0.4086, "prior_margin_m": 0.4796 | null,
+     "heading_deg": …}, "inflation_m": 0.4086, "prior_margin_m": 0.4086 | null,
      "map_access": "prior" | "online",
      "scenarios": [{"id": "…", "split": "train" | "test", "start": [N, E, yaw],
-                    "goal": [N, E], "shortest_m": …, "difficulty": …}]}
+                    "goal": [N, E], "shortest_m": …, "difficulty": …,
+                    "witness": [[N, E], …]}]}
 
 Positions are local NED metres of the world, ``yaw`` radians clockwise from North. ``shortest_m``
 is the 8-connected grid shortest path (m) on the truth inflated by ``inflation_m`` (footprint
 circumscribed radius + d_s, :mod:`corobot_env.core.margins`) inside observed free space;
-``difficulty`` is ``shortest_m / straight distance``. ``prior_margin_m`` (m from the prior map's
-surface) is the clearance at which every scenario is also reachable on the prior map
-(:mod:`.prior_reach`); it is required for ``map_access="prior"`` and may be null for
-``"online"``. Loading checks both against the shared margin: a suite proved closer than
-footprint + d_s is rejected. Extra keys (``generator``, ``notes``, ``name``) are allowed only
-at the top level, where the generator records its seed and parameters.
+``difficulty`` is ``shortest_m / straight distance``. ``witness`` (optional when loading, written
+by the generator for every scenario) is a polyline from start to goal (N-E m) that runs through
+cells traversable for the Corobot (:mod:`corobot_env.terrain.traversable`) on the truth at
+``inflation_m`` and, for ``map_access="prior"``, on the prior map at the policies' margin;
+``corobot worlds check`` re-proves it (:func:`~corobot_env.worlds.generate.verify_suite`).
+``prior_margin_m`` (m from the prior map's surface) is the policies' margin at which every
+scenario's witness holds on the prior map; it is required for ``map_access="prior"`` and may
+be null for ``"online"``. Loading checks both against the shared margin: a suite proved closer than
+footprint + d_s is rejected. Extra keys (``generator``, ``notes``, ``name``) are allowed only at
+the top level, where the generator records its seed and parameters.
 
 Two optional parts serve suites over many worlds (BARN, :mod:`.barn`): a scenario may carry
 its own ``"world"`` (name or path) and ``"world_hash"``, which episodes then run on instead of
@@ -49,6 +54,8 @@ SCENARIO_KEYS = frozenset({"id", "split", "start", "goal", "shortest_m", "diffic
 SCENARIO_OPTIONAL = frozenset({"world", "world_hash"})
 #: ``env`` (top level): Corobot-RHC-v0 settings the suite's rules fix.
 ENV_KEYS = frozenset({"robot", "goal_tolerance_m", "time_limit_s"})
+#: Optional scenario keys that are not strings: the witness polyline.
+SCENARIO_OPTIONAL_KEYS = frozenset({"witness"})
 ANCHOR_KEYS = frozenset({"lat", "lon", "heading_deg"})
 SPLITS = ("train", "test")
 MAP_ACCESS = ("prior", "online")
@@ -65,6 +72,8 @@ class Scenario:
         goal: (N m, E m) goal position, local NED.
         shortest_m: proved grid shortest path length, m (inflated truth, observed free space).
         difficulty: ``shortest_m`` / straight-line distance (≥ 1).
+        witness: ((N, E), …) polyline start → goal proved traversable (see the module
+            docstring), m; empty when the file has none.
         world: the scenario's own world (name or path; "" = the suite's world).
         world_hash: that world's hash ("" when the scenario uses the suite's world).
     """
@@ -77,6 +86,7 @@ class Scenario:
     difficulty: float
     world: str = ""
     world_hash: str = ""
+    witness: tuple[tuple[float, float], ...] = ()
 
     @property
     def straight_m(self) -> float:
@@ -283,6 +293,9 @@ def _scenario_json(s: Scenario) -> dict[str, Any]:
     for key in SCENARIO_OPTIONAL:
         if not out[key]:
             del out[key]
+    out.pop("witness")
+    if s.witness:
+        out["witness"] = [list(p) for p in s.witness]
     return out
 
 
@@ -354,7 +367,7 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
 def _parse_scenario(s: Any, where: str) -> Scenario:
     if not isinstance(s, dict):
         raise WorldError(f"{where}: a scenario is a JSON object")
-    _check_keys(s, SCENARIO_KEYS, SCENARIO_OPTIONAL, where)
+    _check_keys(s, SCENARIO_KEYS, SCENARIO_OPTIONAL | SCENARIO_OPTIONAL_KEYS, where)
     for key in SCENARIO_OPTIONAL:
         if key in s and not isinstance(s[key], str):
             raise WorldError(f"{where}: {key!r} must be a string (a world name or path; hash)")
@@ -368,6 +381,10 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
     difficulty = _number(s["difficulty"], f"{where} ({s['id']}): difficulty")
     if shortest <= 0 or difficulty < 1.0 - 1e-9:
         raise WorldError(f"{where} ({s['id']}): shortest_m must be > 0 and difficulty ≥ 1")
+    raw = s.get("witness", [])
+    if not isinstance(raw, list) or (raw and len(raw) < 2):
+        raise WorldError(f"{where} ({s['id']}): witness must be a list of ≥ 2 [N, E] points")
+    witness = tuple(_vector(p, 2, f"{where} ({s['id']}): witness") for p in raw)
     return Scenario(
         id=s["id"],
         split=s["split"],
@@ -375,6 +392,7 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
         goal=(goal[0], goal[1]),
         shortest_m=shortest,
         difficulty=difficulty,
+        witness=tuple((p[0], p[1]) for p in witness),
         world=s.get("world", ""),
         world_hash=s.get("world_hash", ""),
     )

@@ -41,8 +41,7 @@ import numpy as np
 from corobot_env.core.margins import SAFETY_DISTANCE_M
 from corobot_env.worlds import generate
 from corobot_env.worlds.errors import WorldError
-from corobot_env.worlds.passages import NARROW_GAP_M, narrowest_gap_m
-from corobot_env.worlds.prior_reach import PRIOR_SLACK_M, PriorGrid
+from corobot_env.worlds.passages import NARROW_GAP_M
 from corobot_env.worlds.scenarios import Scenario, Suite, load_suite, suite_path
 from corobot_env.worlds.world import World
 
@@ -92,22 +91,17 @@ def _pairs(
 
 
 def _accept(world: World, kind: str, start: np.ndarray, goal: np.ndarray) -> Any:
-    """The proof of a pair that keeps the rules of ``kind`` (module docstring), or None."""
-    if not generate.prior_reachable(world, start, goal):
+    """The proof (with its witness) of a pair that keeps the rules of ``kind``, or None.
+
+    The rules are :func:`.generate._classify`'s (the witness on the truth and on the prior map
+    under the policies' rule, the easy ratio on both), and a hard pair must pass a narrow
+    passage.
+    """
+    got = generate._classify(world, kind, start, goal, "prior")
+    if got is None:
         return None
-    proof = generate.prove(world, generate.inflation_m(), start, goal)
-    if proof is None:
-        return None
-    straight = float(np.hypot(*(goal - start)))
-    ratio = proof.shortest_m / straight
-    if kind == "easy":
-        if ratio > generate.EASY_MAX_RATIO:
-            return None
-        prior = PriorGrid.of(world).shortest_m(start, goal, generate.prior_margin_m())
-        return proof if prior / straight <= generate.EASY_MAX_RATIO else None
-    if proof.shortest_m > generate.hard_max_shortest_m():
-        return None
-    return proof if narrowest_gap_m(world, proof.cells, start, goal) < NARROW_GAP_M else None
+    proof, narrow = got
+    return proof if (kind == "easy" or narrow) else None
 
 
 def find_scenarios(world: World, rng: np.random.Generator, kind: str, n: int) -> Found:
@@ -174,7 +168,7 @@ def world_suites(
             "asked": n,
             "draws": found.draws,
             "safety_distance_m": SAFETY_DISTANCE_M,
-            "prior_slack_m": PRIOR_SLACK_M,
+            "unknown_clearance_m": generate.UNKNOWN_CLEARANCE_M,
         }
         if kind == "hard":
             gen["narrow_passage"] = {"gap_below_m": NARROW_GAP_M, "all": True}
