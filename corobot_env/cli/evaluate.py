@@ -134,7 +134,10 @@ def run(args: argparse.Namespace) -> int:
         env_kw["max_episode_steps"] = args.max_steps
     if args.robot:
         env_kw["robot"] = args.robot
+    w0 = time.perf_counter()
     env = make_corobot_env(suites[0].world, **env_kw)
+    world_s = time.perf_counter() - w0
+    print(f"  world {suites[0].world} (build or cache load) {world_s:.1f} s", flush=True)
     policy, name, loaded = make_policy(args.policy, env)
     print(f"corobot eval: {name} on {suite_name} ({args.split}), {total} episodes", flush=True)
     t0 = time.perf_counter()

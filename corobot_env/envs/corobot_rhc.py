@@ -6,7 +6,7 @@ import math
 import os
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +24,10 @@ from corobot_env.envs.observation import build_observation, observation_bounds, 
 from corobot_env.envs.rewards import RewardWeights
 from corobot_env.envs.sensors import EncoderParams, GpsParams, InsParams
 from corobot_env.worlds import World, WorldError
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.scenarios import Suite
+
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -467,7 +471,7 @@ def _load_world(name: Any, params: dict[str, Any]) -> World:
         raise EnvError(f"Corobot-RHC-v0: world: {exc}") from exc
 
 
-def _load_suite(name: str | None) -> Any:
+def _load_suite(name: str | None) -> Suite | None:
     if name is None:
         return None
     from corobot_env.worlds import load_suite
@@ -478,7 +482,7 @@ def _load_suite(name: str | None) -> Any:
         raise EnvError(f"Corobot-RHC-v0: suite: {exc}") from exc
 
 
-def _check_suite_world(suite: Any, world: World) -> None:
+def _check_suite_world(suite: Suite, world: World) -> None:
     from corobot_env.worlds.scenarios import check_world_hash
 
     try:

@@ -13,11 +13,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from corobot_env.evaluation.episode import SAFETY_DISTANCE_M, EpisodeResult, run_episode
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import Progress, execute
+
+if TYPE_CHECKING:
+    from corobot_env.worlds.grid import OccupancyGrid2D
+    from corobot_env.worlds.scenarios import Suite
+
 
 ENV_ID = "Corobot-RHC-v0"
 EnvFactory = Callable[..., Any]
@@ -48,7 +53,7 @@ class EpisodeTask:
         safety_distance_m: threshold of ``unsafe_time_frac``, m.
     """
 
-    suite: Any
+    suite: Suite
     scenario_id: str
     policy: str
     seed: int
@@ -84,7 +89,7 @@ def run_task(task: EpisodeTask) -> EpisodeResult:
 
 
 def make_tasks(
-    suite: Any,
+    suite: Suite,
     policies: Sequence[str],
     seeds: int | Sequence[int],
     *,
@@ -144,7 +149,7 @@ def run_bench(
     return execute(run_task, list(tasks), executor=executor, **kwargs)
 
 
-def world_truth(task: EpisodeTask) -> Any:
+def world_truth(task: EpisodeTask) -> OccupancyGrid2D:
     """The truth grid of a task's world (for plots), from an env built in this process.
 
     A scenario on its own world (a BARN suite's) gets that world's truth.
@@ -153,6 +158,8 @@ def world_truth(task: EpisodeTask) -> Any:
     if own:
         from corobot_env.worlds import load_world
 
-        return load_world(own).truth
+        own_truth: OccupancyGrid2D = load_world(own).truth
+        return own_truth
     env = _env_for(task)
-    return env.unwrapped.world.truth
+    truth: OccupancyGrid2D = env.unwrapped.world.truth
+    return truth
