@@ -382,9 +382,10 @@ def _parse_scenario(s: Any, where: str) -> Scenario:
     if shortest <= 0 or difficulty < 1.0 - 1e-9:
         raise WorldError(f"{where} ({s['id']}): shortest_m must be > 0 and difficulty ≥ 1")
     raw = s.get("witness", [])
-    if not isinstance(raw, list) or (raw and len(raw) < 2):
+    if not isinstance(raw, (list, tuple)) or (raw and len(raw) < 2):
         raise WorldError(f"{where} ({s['id']}): witness must be a list of ≥ 2 [N, E] points")
-    witness = tuple(_vector(p, 2, f"{where} ({s['id']}): witness") for p in raw)
+    pts = [list(p) if isinstance(p, (list, tuple)) else p for p in raw]
+    witness = tuple(_vector(p, 2, f"{where} ({s['id']}): witness") for p in pts)
     return Scenario(
         id=s["id"],
         split=s["split"],

@@ -54,7 +54,9 @@ class _LinePrior:
 def test_the_slack_covers_the_segment_between_neighbour_centres() -> None:
     assert math.sqrt(2.0) * PRIOR_RES_M / 2.0 <= PRIOR_SLACK_M
     assert PRIOR_SLACK_M - math.sqrt(2.0) * PRIOR_RES_M / 2.0 < 1e-3
-    assert prior_margin_m() == pytest.approx(0.2086 + 0.2 + PRIOR_SLACK_M, abs=1e-3)
+    # the suites' prior proof is now the policies' rule at their own margin (witnesses on the
+    # rule's grid, checked at the samples stored): no slack is added to it
+    assert prior_margin_m() == pytest.approx(0.2086 + 0.2, abs=1e-3)
 
 
 def test_the_prior_grid_samples_the_prior_inside_free_space() -> None:
