@@ -27,7 +27,7 @@ def test_default_is_the_thesis_identity_rig() -> None:
 @pytest.mark.parametrize("name", sorted(SHIPPED_LOGS))
 def test_shipped_rigs_load_and_round_trip(name: str, tmp_path: Path) -> None:
     rig = SensorRig.from_toml(shipped_rig_path(name))
-    assert rig.name == name
+    assert rig.name == shipped_rig_path(name).stem  # the corpus logs share carmen-planar
     out = tmp_path / "rig.toml"
     out.write_text(rig.to_toml())
     assert SensorRig.from_toml(out) == rig

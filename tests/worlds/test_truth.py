@@ -135,7 +135,9 @@ def test_a_bad_carving_range_raises(value: float) -> None:
 @pytest.mark.slow
 def test_the_campus_is_carved_to_the_sick_range(campus_world: World) -> None:
     m = campus_world.meta
-    assert m.sensor_range_m == pytest.approx(81.9) and m.carve_range_m == pytest.approx(81.9)
+    # the no-return threshold the reader learnt from the log (just below its 81.83/81.91 m codes)
+    assert m.sensor_range_m == pytest.approx(81.9, abs=0.3)
+    assert m.carve_range_m == pytest.approx(m.sensor_range_m)
     # Slivers of open ground seen only by 30–81 m rays (unobserved when rays were cut at 30 m):
     # a 0.3 × 3 m strip near the thesis goal B and a speck north-west of the start.
     strip = np.stack([np.full(62, -9.5), np.linspace(-13.5, -10.45, 62)], axis=1)
