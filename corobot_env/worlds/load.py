@@ -30,7 +30,7 @@ from corobot_env.worlds.sources import (
     SHIPPED_WORLDS,
     SMALL_TEST_BOX,
     WorldParams,
-    cloud_and_range,
+    cloud_range_spacing,
     is_shipped,
     load_cloud,
     load_prior,
@@ -106,8 +106,17 @@ def _save(world: World, path: Path) -> None:
 
 
 def _build(kind: str, path: Path, name: str, p: WorldParams, source: str, data_hash: str) -> World:
-    cloud, sensor_range = cloud_and_range(kind, path, name, p)
-    return build_world(cloud, p, name, source, kind, data_hash, sensor_range_m=sensor_range)
+    cloud, sensor_range, spacing = cloud_range_spacing(kind, path, name, p)
+    return build_world(
+        cloud,
+        p,
+        name,
+        source,
+        kind,
+        data_hash,
+        sensor_range_m=sensor_range,
+        beam_spacing_rad=spacing,
+    )
 
 
 def carve_range_m(p: WorldParams, sensor_range_m: float | None) -> float:
@@ -126,6 +135,7 @@ def build_world(
     data_hash: str = "",
     *,
     sensor_range_m: float | None = None,
+    beam_spacing_rad: float | None = None,
     max_bytes: int | None = None,
 ) -> World:
     """Build a world's truth from a registered cloud (NED m); see :mod:`.truth`.
@@ -134,7 +144,10 @@ def build_world(
     are carved up to :func:`carve_range_m` of it. A return farther from its scan's origin than
     the sensor could see (``sensor_range_m``, else :data:`MAX_RETURN_RANGE_M`) is a stray
     point (a bad pose, a corrupt record) and is left out, with a warning, rather than
-    stretching the grid to it. The grid must fit ``max_bytes`` (default :func:`world_budget`).
+    stretching the grid to it. ``beam_spacing_rad`` is the LIDAR's angle between adjacent
+    beams (None: unknown); with it the unknown slivers diverging beams leave in free space are
+    filled (:func:`.truth.fill_beam_gaps`). The grid must fit ``max_bytes`` (default
+    :func:`world_budget`).
 
     Raises:
         WorldError: the cloud has no return inside the height band and crop box, or the grid
@@ -167,10 +180,12 @@ def build_world(
     carve = carve_range_m(p, sensor_range_m)
     carved = truth.carve_free(raster, origins[keep, :2], ne[keep], carve)
     free = truth.close_gaps(carved, occupied, p.close_cells)
+    field = distance_field(occupied, p.resolution_m)
+    if beam_spacing_rad:
+        origins_ne = cloud.scan_origin[np.unique(cloud.scan_index[keep]), :2]
+        free = truth.fill_beam_gaps(free, occupied, origins_ne, raster, beam_spacing_rad, field)
     origin = np.asarray(raster.origin_ne)
-    grid = OccupancyGrid2D(
-        origin, p.resolution_m, occupied, free, distance_field(occupied, p.resolution_m)
-    )
+    grid = OccupancyGrid2D(origin, p.resolution_m, occupied, free, field)
     used = np.unique(cloud.scan_index[keep])
     anchor_heading = p.anchor[2] if p.anchor is not None else _shipped_heading(name)
     meta = WorldMeta(
@@ -187,6 +202,7 @@ def build_world(
         n_scans=int(used.size),
         sensor_range_m=sensor_range_m,
         carve_range_m=None if math.isinf(carve) else carve,
+        beam_spacing_rad=beam_spacing_rad,
         readings=json.loads(json.dumps(cloud.readings)),
     )
     return World(grid, squared_cells(occupied | ~free), cloud.scan_origin[used, :2].copy(), meta)

@@ -182,9 +182,17 @@ def cloud_and_range(
     kind: str, path: Path, name: str, p: WorldParams
 ) -> tuple[PointCloud, float | None]:
     """The registered cloud and its logging LIDAR's no-return range, m (None: not recorded)."""
+    cloud, sensor_range, _ = cloud_range_spacing(kind, path, name, p)
+    return cloud, sensor_range
+
+
+def cloud_range_spacing(
+    kind: str, path: Path, name: str, p: WorldParams
+) -> tuple[PointCloud, float | None, float | None]:
+    """:func:`cloud_and_range` and the LIDAR's angle between adjacent beams, rad (None: none)."""
     if kind == "cloud":
         try:
-            return PointCloud.load(path), None
+            return PointCloud.load(path), None, None
         except Exception as exc:  # LogError and friends, with the file named
             raise WorldError(f"world {path}: {exc}") from exc
     from corobot_env.fusion import SensorRig, fuse, read_log, register
@@ -201,8 +209,10 @@ def cloud_and_range(
                 options["max_range_m"] = p.max_range_m
             log = read_log(path, **options)
             trajectory = fuse(log, rig, anchor=anchor)
-            sensor_range = None if log.scans is None else float(log.scans.range_max)
-            return register(log, trajectory, rig), sensor_range
+            scans = log.scans
+            sensor_range = None if scans is None else float(scans.range_max)
+            spacing = None if scans is None else truth.beam_spacing_rad(scans.beam_angles)
+            return register(log, trajectory, rig), sensor_range, spacing
     except WorldError:
         raise
     except Exception as exc:
@@ -237,11 +247,29 @@ def load_prior(world: World) -> ImplicitTerrain:
             from corobot_env.worlds.crop import crop_cloud
 
             cloud = crop_cloud(cloud, p.crop_ne, origin_margin_m=math.inf)
-        return ImplicitTerrain.build(cloud, **options)
+        terrain = ImplicitTerrain.build(cloud, **options)
+        _fill_prior_gaps(terrain, cloud.scan_origin[:, :2], m.beam_spacing_rad)
+        return terrain
 
     key = cache.cache_key(m.world_hash, options, "prior")
     entry = cache.cache_dir() / "priors" / f"{m.name}-{key}.npz"
     return cache.cached(entry, build, _save_prior, ImplicitTerrain.load).clearance_view()
+
+
+def _fill_prior_gaps(terrain: ImplicitTerrain, origins_ne: Any, spacing_rad: float | None) -> None:
+    """Mark the prior's beam-spacing holes observed (:func:`.truth.fill_beam_gaps`), in place.
+
+    The prior's carving grid (``min_cell_m`` cells) has the truth's slivers between diverging
+    beams; planners treat UNKNOWN as blocked, so they are closed by the same rule.
+    """
+    if not spacing_rad or terrain.hits is None or terrain.passes is None:
+        return
+    spec = terrain.carve_grid
+    hits, passes = terrain.hits.data, terrain.passes.data
+    occupied, free = hits > 0, (passes > 0) & (hits == 0)
+    raster = truth.Raster(spec.origin_xy, spec.resolution, (hits.shape[0], hits.shape[1]))
+    filled = truth.fill_beam_gaps(free, occupied, np.asarray(origins_ne), raster, spacing_rad)
+    passes[filled & ~free & ~occupied] = 1
 
 
 def _save_prior(terrain: ImplicitTerrain, path: Path) -> None:

@@ -108,6 +108,83 @@ def close_gaps(free: Bool2, occupied: Bool2, radius_cells: int) -> Bool2:
     return (closed | free) & ~occupied
 
 
+def fill_beam_gaps(
+    free: Bool2,
+    occupied: Bool2,
+    origins_ne: F64,
+    raster: Raster,
+    spacing_rad: float,
+    return_dist_m: npt.NDArray[np.floating] | None = None,
+) -> Bool2:
+    """Mark observed free the unknown holes a scan's beam spacing leaves, (H, W) bool.
+
+    Adjacent beams ``spacing_rad`` apart are ``r·spacing_rad`` m apart at range ``r``, so
+    in a hall seen from afar the rays leave thin unvisited slivers between them. A connected
+    (8-neighbour) unknown component is such a gap, and becomes free, when all of:
+
+    * it touches neither the grid's border nor a return: every cell around it is observed
+      free, so rays passed on all sides and none ended inside it;
+    * it is no wider than the beam spacing at its range plus one cell (twice its largest
+      distance to a known cell, minus a cell, ≤ ``spacing_rad·r + res``), ``r`` the distance
+      from its nearest cell to the nearest scan origin (the nearest origin gives the smallest
+      spacing, so the bound is strict);
+    * it is farther than that spacing from every return, so it is no shadow at a surface's
+      edge (a door frame, a post).
+
+    Filling a hole ringed by one free component never joins two free components, so no
+    closed door or wall is opened (occupied cells are never touched).
+
+    Args:
+        free: (H, W) observed free cells.
+        occupied: (H, W) cells holding a return.
+        origins_ne: (S, 2) scan origins, m N-E.
+        raster: the grid's geometry.
+        spacing_rad: the LIDAR's angle between adjacent beams, rad (≤ 0: nothing is filled).
+        return_dist_m: optional (H, W) distance from each cell to the nearest return, m
+            (computed when None).
+    """
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    res = raster.resolution_m
+    unknown = ~free & ~occupied
+    if spacing_rad <= 0 or len(origins_ne) == 0 or not unknown.any():
+        return free
+    labels, n = ndimage.label(unknown, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return free
+    index = np.arange(1, n + 1)
+    cand = np.ones(n + 1, dtype=bool)
+    cand[0] = False
+    for edge in (labels[0], labels[-1], labels[:, 0], labels[:, -1]):
+        cand[edge] = False
+    touches = ndimage.binary_dilation(occupied, structure=np.ones((3, 3), dtype=bool))
+    cand[1:] &= ~np.asarray(ndimage.maximum(touches, labels, index), dtype=bool)
+    inside = ndimage.distance_transform_edt(unknown) * res
+    width = 2.0 * np.asarray(ndimage.maximum(inside, labels, index)) - res
+    rows, cols = np.nonzero(cand[labels])
+    if rows.size == 0:
+        return free
+    tree = cKDTree(np.asarray(origins_ne, dtype=np.float64))
+    centres = (np.column_stack([rows, cols]) + 0.5) * res + np.asarray(raster.origin_ne)
+    r = np.full(n + 1, np.inf)
+    np.minimum.at(r, labels[rows, cols], tree.query(centres)[0])
+    if return_dist_m is None:
+        return_dist_m = ndimage.distance_transform_edt(~occupied) * res
+    near = np.full(n + 1, np.inf)
+    np.minimum.at(near, labels[rows, cols], np.asarray(return_dist_m)[rows, cols])
+    spacing = spacing_rad * r + res
+    ok = cand.copy()
+    ok[1:] &= (width <= spacing[1:]) & (near[1:] > spacing[1:])
+    return free | ok[labels]
+
+
+def beam_spacing_rad(beam_angles: npt.ArrayLike) -> float:
+    """The angle between adjacent beams of a scan, rad (median step; 0 for < 2 beams)."""
+    a = np.asarray(beam_angles, dtype=np.float64)
+    return float(np.median(np.abs(np.diff(a)))) if a.size >= 2 else 0.0
+
+
 def check_band(band_m: tuple[float, float]) -> None:
     """Raise :class:`WorldError` unless ``band_m`` is a finite ``(lo, hi)`` with lo ≤ 0 ≤ hi."""
     lo, hi = band_m

@@ -56,6 +56,8 @@ class WorldMeta:
         n_points: returns in the cloud; n_scans: scans in the cloud.
         sensor_range_m: the logging LIDAR's no-return range, m (None: the source records none).
         carve_range_m: returned rays were carved free up to this range, m (None: in full).
+        beam_spacing_rad: the logging LIDAR's angle between adjacent beams, rad (None: the
+            source records none); the unknown gaps it leaves in free space were filled.
         readings: what became of the source's readings (the cloud's ``readings``: the
             no-return rule and counts by reason; empty for a source that records none).
     """
@@ -73,6 +75,7 @@ class WorldMeta:
     n_scans: int = 0
     sensor_range_m: float | None = None
     carve_range_m: float | None = None
+    beam_spacing_rad: float | None = None
     readings: dict[str, Any] = field(default_factory=dict)
 
     @property
