@@ -81,3 +81,33 @@ def test_filling_never_joins_two_free_components() -> None:
 def test_beam_spacing_is_the_median_step() -> None:
     assert beam_spacing_rad(np.radians(np.arange(-90.0, 90.5, 1.0))) == pytest.approx(ONE_DEG)
     assert beam_spacing_rad(np.zeros(1)) == 0.0
+
+
+@pytest.mark.slow
+def test_the_real_doors_of_a_corpus_world_stay_as_they_were() -> None:
+    from corobot_env.worlds import build_world, load_suite, load_world
+    from corobot_env.worlds.generate import prove
+    from corobot_env.worlds.load import WorldParams, load_cloud
+    from corobot_env.worlds.passages import NARROW_GAP_M, narrowest_gap_m
+
+    filled = load_world("orebro")
+    assert filled.meta.beam_spacing_rad == pytest.approx(ONE_DEG)  # 181 beams
+    plain = build_world(load_cloud("orebro"), WorldParams(), "orebro", beam_spacing_rad=None)
+    assert np.array_equal(filled.truth.occupied, plain.truth.occupied)
+    new = filled.free & ~plain.free
+    assert new.any() and not (new & plain.truth.occupied).any()
+    eight = np.ones((3, 3), dtype=bool)
+    after, n_after = ndimage.label(filled.free, structure=eight)
+    before, _ = ndimage.label(plain.free, structure=eight)
+    joined = ndimage.labeled_comprehension(
+        before, after, np.arange(1, n_after + 1), lambda v: np.unique(v[v > 0]).size, int, 0
+    )
+    assert np.all(joined == 1)  # no free component was joined to another: no door opened
+    suite = load_suite("orebro-hard", check_world=True)
+    for s in suite.scenarios:  # each passes a door or a narrow corridor: the same gap in both
+        gaps = []
+        for world in (filled, plain):
+            proof = prove(world, suite.inflation_m, s.start[:2], s.goal)
+            assert proof is not None
+            gaps.append(narrowest_gap_m(world, proof.cells, s.start[:2], s.goal))
+        assert gaps[0] < NARROW_GAP_M and gaps[0] == pytest.approx(gaps[1], abs=0.05)
