@@ -248,7 +248,7 @@ def load_prior(world: World) -> ImplicitTerrain:
 
             cloud = crop_cloud(cloud, p.crop_ne, origin_margin_m=math.inf)
         terrain = ImplicitTerrain.build(cloud, **options)
-        _fill_prior_gaps(terrain, cloud.scan_origin[:, :2], m.beam_spacing_rad)
+        _fill_prior_gaps(terrain, world)
         return terrain
 
     key = cache.cache_key(m.world_hash, options, "prior")
@@ -256,20 +256,34 @@ def load_prior(world: World) -> ImplicitTerrain:
     return cache.cached(entry, build, _save_prior, ImplicitTerrain.load).clearance_view()
 
 
-def _fill_prior_gaps(terrain: ImplicitTerrain, origins_ne: Any, spacing_rad: float | None) -> None:
-    """Mark the prior's beam-spacing holes observed (:func:`.truth.fill_beam_gaps`), in place.
+def _fill_prior_gaps(terrain: ImplicitTerrain, world: World) -> None:
+    """Mark observed the prior's unknown cells whose truth cells are all free, in place.
 
-    The prior's carving grid (``min_cell_m`` cells) has the truth's slivers between diverging
-    beams; planners treat UNKNOWN as blocked, so they are closed by the same rule.
+    The truth's beam-gap filling (:func:`.truth.fill_beam_gaps`) closed the slivers diverging
+    beams leave; the prior's carving grid (``min_cell_m`` cells, on the same NED-anchored
+    lattice) has the same slivers, and every planner blocks UNKNOWN. A prior cell becomes
+    observed free only where every truth cell it covers is, so the prior never calls free
+    what the truth does not.
     """
-    if not spacing_rad or terrain.hits is None or terrain.passes is None:
+    if not world.meta.beam_spacing_rad or terrain.hits is None or terrain.passes is None:
         return
-    spec = terrain.carve_grid
+    spec, g = terrain.carve_grid, world.truth
+    ratio = spec.resolution / g.resolution_m
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        return  # not nested lattices: leave the prior as carved
+    k = round(ratio)
     hits, passes = terrain.hits.data, terrain.passes.data
-    occupied, free = hits > 0, (passes > 0) & (hits == 0)
-    raster = truth.Raster(spec.origin_xy, spec.resolution, (hits.shape[0], hits.shape[1]))
-    filled = truth.fill_beam_gaps(free, occupied, np.asarray(origins_ne), raster, spacing_rad)
-    passes[filled & ~free & ~occupied] = 1
+    rows, cols = hits.shape[0], hits.shape[1]
+    off = np.rint((np.asarray(spec.origin_xy) - np.asarray(g.origin_ne)) / g.resolution_m)
+    tile = np.zeros((rows * k, cols * k), dtype=bool)
+    r0, c0 = int(off[0]), int(off[1])
+    src = np.asarray(world.free)
+    sr = slice(max(r0, 0), min(r0 + rows * k, src.shape[0]))
+    sc = slice(max(c0, 0), min(c0 + cols * k, src.shape[1]))
+    if sr.start < sr.stop and sc.start < sc.stop:
+        tile[sr.start - r0 : sr.stop - r0, sc.start - c0 : sc.stop - c0] = src[sr, sc]
+    all_free = tile.reshape(rows, k, cols, k).all(axis=(1, 3))
+    passes[all_free & (hits == 0) & (passes == 0)] = 1
 
 
 def _save_prior(terrain: ImplicitTerrain, path: Path) -> None:

@@ -103,6 +103,13 @@ def test_the_real_doors_of_a_corpus_world_stay_as_they_were() -> None:
         before, after, np.arange(1, n_after + 1), lambda v: np.unique(v[v > 0]).size, int, 0
     )
     assert np.all(joined == 1)  # no free component was joined to another: no door opened
+    from corobot_env.terrain import FREE
+    from corobot_env.worlds.load import load_prior
+
+    prior = load_prior(filled)
+    ij = np.argwhere(new)
+    centres = (ij + 0.5) * filled.truth.resolution_m + np.asarray(filled.truth.origin_ne)
+    assert np.any(prior.occupancy_state_2d(centres) == FREE)  # the prior's slivers closed too
     suite = load_suite("orebro-hard", check_world=True)
     for s in suite.scenarios:  # each passes a door or a narrow corridor: the same gap in both
         gaps = []
