@@ -181,7 +181,7 @@ def build_world(
     carved = truth.carve_free(raster, origins[keep, :2], ne[keep], carve)
     free = truth.close_gaps(carved, occupied, p.close_cells)
     field = distance_field(occupied, p.resolution_m)
-    if beam_spacing_rad:
+    if beam_spacing_rad and p.beam_gap_fill:
         origins_ne = cloud.scan_origin[np.unique(cloud.scan_index[keep]), :2]
         free = truth.fill_beam_gaps(free, occupied, origins_ne, raster, beam_spacing_rad, field)
     origin = np.asarray(raster.origin_ne)

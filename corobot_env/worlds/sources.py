@@ -35,7 +35,8 @@ SMALL_TEST_BOX = (-12.0, 18.0, -12.0, 18.0)
 #: Shipped worlds: name → (kind, source, default parameters). ``log`` sources are shipped log
 #: names; ``cloud`` sources are files in this package.
 SHIPPED_WORLDS: dict[str, tuple[str, str, dict[str, Any]]] = {
-    "freiburg-campus": ("log", "freiburg-campus", {}),
+    # the campus keeps its unfilled truth: its shipped suites' witnesses were proved on it
+    "freiburg-campus": ("log", "freiburg-campus", {"beam_gap_fill": False}),
     "small-test": ("cloud", "data/small-test.cloud.npz", {"crop_ne": SMALL_TEST_BOX}),
     **{name: ("log", name, {}) for name in CORPUS_LOGS},
 }
@@ -72,6 +73,9 @@ class WorldParams:
         prior_min_cell_m: smallest prior-map cell, m (None: the terrain's default).
         max_range_m: a log's no-return threshold, m (readings at or above it are no return;
             None: learnt from the log's readings, see ``corobot_env.fusion.read_log``).
+        beam_gap_fill: fill the unknown slivers between diverging beams of a log
+            (:func:`.truth.fill_beam_gaps`; off for the shipped campus, whose shipped suites
+            were proved on its unfilled truth).
     """
 
     resolution_m: float = 0.05
@@ -85,6 +89,7 @@ class WorldParams:
     prior_isolevel: float | None = None
     prior_min_cell_m: float | None = None
     max_range_m: float | None = None
+    beam_gap_fill: bool = True
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "max_carve_m", "max_range_m"):
@@ -98,6 +103,10 @@ class WorldParams:
         if not (isinstance(self.close_cells, int) and 0 <= self.close_cells <= 20):
             raise WorldError(
                 f"world parameter close_cells must be an int in 0–20, got {self.close_cells!r}"
+            )
+        if not isinstance(self.beam_gap_fill, bool):
+            raise WorldError(
+                f"world parameter beam_gap_fill must be true or false, got {self.beam_gap_fill!r}"
             )
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0):
             raise WorldError(f"world parameter margin_m must be ≥ 0 m, got {self.margin_m!r}")
@@ -265,7 +274,12 @@ def _fill_prior_gaps(terrain: ImplicitTerrain, world: World) -> None:
     observed free only where every truth cell it covers is, so the prior never calls free
     what the truth does not.
     """
-    if not world.meta.beam_spacing_rad or terrain.hits is None or terrain.passes is None:
+    filled = WorldParams.from_kwargs(world.meta.params).beam_gap_fill
+    if (
+        not (filled and world.meta.beam_spacing_rad)
+        or terrain.hits is None
+        or terrain.passes is None
+    ):
         return
     spec, g = terrain.carve_grid, world.truth
     ratio = spec.resolution / g.resolution_m

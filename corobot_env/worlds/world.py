@@ -57,7 +57,7 @@ class WorldMeta:
         sensor_range_m: the logging LIDAR's no-return range, m (None: the source records none).
         carve_range_m: returned rays were carved free up to this range, m (None: in full).
         beam_spacing_rad: the logging LIDAR's angle between adjacent beams, rad (None: the
-            source records none); the unknown gaps it leaves in free space were filled.
+            source records none); the gaps it leaves were filled unless ``beam_gap_fill`` is off.
         readings: what became of the source's readings (the cloud's ``readings``: the
             no-return rule and counts by reason; empty for a source that records none).
     """

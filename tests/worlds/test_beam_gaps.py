@@ -118,3 +118,14 @@ def test_the_real_doors_of_a_corpus_world_stay_as_they_were() -> None:
             assert proof is not None
             gaps.append(narrowest_gap_m(world, proof.cells, s.start[:2], s.goal))
         assert gaps[0] < NARROW_GAP_M and gaps[0] == pytest.approx(gaps[1], abs=0.05)
+
+
+def test_the_fill_is_a_world_parameter() -> None:
+    from corobot_env.worlds import WorldError
+    from corobot_env.worlds.load import WorldParams
+    from corobot_env.worlds.sources import source_defaults
+
+    assert WorldParams().beam_gap_fill
+    assert source_defaults("freiburg-campus") == {"beam_gap_fill": False}
+    with pytest.raises(WorldError, match="beam_gap_fill must be true or false"):
+        WorldParams(beam_gap_fill="yes")  # type: ignore[arg-type]
