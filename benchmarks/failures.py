@@ -54,12 +54,14 @@ def plot(
 ) -> None:
     """True (solid) and fused (dashed) path over the truth map (and the prior map's surface)."""
     true, fused = traces
-    from corobot_env.evaluation.plots import _draw_truth, _pyplot
+    from corobot_env.core.figures import new_figure
+    from corobot_env.evaluation.errors import EvaluationError
+    from corobot_env.evaluation.plots import _draw_truth
 
-    plt = _pyplot()
     pts = np.vstack([true[:, :2], fused[:, :2], [sc.start[:2], sc.goal[:2]]])
     lo, hi = pts.min(axis=0) - 2.0, pts.max(axis=0) + 2.0
-    fig, ax = plt.subplots(figsize=(7, 7))
+    fig = new_figure(EvaluationError, "failure plots", figsize=(7, 7))
+    ax = fig.add_subplot()
     _draw_truth(ax, truth, lo, hi)
     if prior is not None:  # the prior map's surface: what the policies plan around
         n, e = np.meshgrid(
@@ -83,7 +85,6 @@ def plot(
     ax.set_title(title, fontsize=9)
     ax.legend(loc="best", fontsize=8)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> None:
