@@ -153,18 +153,20 @@ def fill_beam_gaps(
     labels, n = ndimage.label(unknown, structure=np.ones((3, 3), dtype=bool))
     if n == 0:
         return free
-    index = np.arange(1, n + 1)
     cand = np.ones(n + 1, dtype=bool)
     cand[0] = False
     for edge in (labels[0], labels[-1], labels[:, 0], labels[:, -1]):
         cand[edge] = False
     touches = ndimage.binary_dilation(occupied, structure=np.ones((3, 3), dtype=bool))
-    cand[1:] &= ~np.asarray(ndimage.maximum(touches, labels, index), dtype=bool)
-    inside = ndimage.distance_transform_edt(unknown) * res
-    width = 2.0 * np.asarray(ndimage.maximum(inside, labels, index)) - res
+    cand &= np.bincount(labels[touches], minlength=n + 1) == 0  # O(cells), no per-label sort
+    cand[0] = False
     rows, cols = np.nonzero(cand[labels])
     if rows.size == 0:
         return free
+    inside = ndimage.distance_transform_edt(unknown) * res
+    width_all = np.zeros(n + 1)
+    np.maximum.at(width_all, labels[rows, cols], inside[rows, cols])
+    width = 2.0 * width_all[1:] - res
     tree = cKDTree(np.asarray(origins_ne, dtype=np.float64))
     centres = (np.column_stack([rows, cols]) + 0.5) * res + np.asarray(raster.origin_ne)
     r = np.full(n + 1, np.inf)
