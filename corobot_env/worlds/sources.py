@@ -35,7 +35,8 @@ SMALL_TEST_BOX = (-12.0, 18.0, -12.0, 18.0)
 #: Shipped worlds: name → (kind, source, default parameters). ``log`` sources are shipped log
 #: names; ``cloud`` sources are files in this package.
 SHIPPED_WORLDS: dict[str, tuple[str, str, dict[str, Any]]] = {
-    "freiburg-campus": ("log", "freiburg-campus", {}),
+    # the campus keeps its unfilled truth: its shipped suites' witnesses were proved on it
+    "freiburg-campus": ("log", "freiburg-campus", {"beam_gap_fill": False}),
     "small-test": ("cloud", "data/small-test.cloud.npz", {"crop_ne": SMALL_TEST_BOX}),
     **{name: ("log", name, {}) for name in CORPUS_LOGS},
 }
@@ -72,6 +73,9 @@ class WorldParams:
         prior_min_cell_m: smallest prior-map cell, m (None: the terrain's default).
         max_range_m: a log's no-return threshold, m (readings at or above it are no return;
             None: learnt from the log's readings, see ``corobot_env.fusion.read_log``).
+        beam_gap_fill: fill the unknown slivers between diverging beams of a log
+            (:func:`.truth.fill_beam_gaps`; off for the shipped campus, whose shipped suites
+            were proved on its unfilled truth).
     """
 
     resolution_m: float = 0.05
@@ -85,6 +89,7 @@ class WorldParams:
     prior_isolevel: float | None = None
     prior_min_cell_m: float | None = None
     max_range_m: float | None = None
+    beam_gap_fill: bool = True
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "max_carve_m", "max_range_m"):
@@ -98,6 +103,10 @@ class WorldParams:
         if not (isinstance(self.close_cells, int) and 0 <= self.close_cells <= 20):
             raise WorldError(
                 f"world parameter close_cells must be an int in 0–20, got {self.close_cells!r}"
+            )
+        if not isinstance(self.beam_gap_fill, bool):
+            raise WorldError(
+                f"world parameter beam_gap_fill must be true or false, got {self.beam_gap_fill!r}"
             )
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0):
             raise WorldError(f"world parameter margin_m must be ≥ 0 m, got {self.margin_m!r}")
@@ -182,9 +191,17 @@ def cloud_and_range(
     kind: str, path: Path, name: str, p: WorldParams
 ) -> tuple[PointCloud, float | None]:
     """The registered cloud and its logging LIDAR's no-return range, m (None: not recorded)."""
+    cloud, sensor_range, _ = cloud_range_spacing(kind, path, name, p)
+    return cloud, sensor_range
+
+
+def cloud_range_spacing(
+    kind: str, path: Path, name: str, p: WorldParams
+) -> tuple[PointCloud, float | None, float | None]:
+    """:func:`cloud_and_range` and the LIDAR's angle between adjacent beams, rad (None: none)."""
     if kind == "cloud":
         try:
-            return PointCloud.load(path), None
+            return PointCloud.load(path), None, None
         except Exception as exc:  # LogError and friends, with the file named
             raise WorldError(f"world {path}: {exc}") from exc
     from corobot_env.fusion import SensorRig, fuse, read_log, register
@@ -201,8 +218,10 @@ def cloud_and_range(
                 options["max_range_m"] = p.max_range_m
             log = read_log(path, **options)
             trajectory = fuse(log, rig, anchor=anchor)
-            sensor_range = None if log.scans is None else float(log.scans.range_max)
-            return register(log, trajectory, rig), sensor_range
+            scans = log.scans
+            sensor_range = None if scans is None else float(scans.range_max)
+            spacing = None if scans is None else truth.beam_spacing_rad(scans.beam_angles)
+            return register(log, trajectory, rig), sensor_range, spacing
     except WorldError:
         raise
     except Exception as exc:
@@ -237,11 +256,48 @@ def load_prior(world: World) -> ImplicitTerrain:
             from corobot_env.worlds.crop import crop_cloud
 
             cloud = crop_cloud(cloud, p.crop_ne, origin_margin_m=math.inf)
-        return ImplicitTerrain.build(cloud, **options)
+        terrain = ImplicitTerrain.build(cloud, **options)
+        _fill_prior_gaps(terrain, world)
+        return terrain
 
     key = cache.cache_key(m.world_hash, options, "prior")
     entry = cache.cache_dir() / "priors" / f"{m.name}-{key}.npz"
     return cache.cached(entry, build, _save_prior, ImplicitTerrain.load).clearance_view()
+
+
+def _fill_prior_gaps(terrain: ImplicitTerrain, world: World) -> None:
+    """Mark observed the prior's unknown cells whose truth cells are all free, in place.
+
+    The truth's beam-gap filling (:func:`.truth.fill_beam_gaps`) closed the slivers diverging
+    beams leave; the prior's carving grid (``min_cell_m`` cells, on the same NED-anchored
+    lattice) has the same slivers, and every planner blocks UNKNOWN. A prior cell becomes
+    observed free only where every truth cell it covers is, so the prior never calls free
+    what the truth does not.
+    """
+    filled = WorldParams.from_kwargs(world.meta.params).beam_gap_fill
+    if (
+        not (filled and world.meta.beam_spacing_rad)
+        or terrain.hits is None
+        or terrain.passes is None
+    ):
+        return
+    spec, g = terrain.carve_grid, world.truth
+    ratio = spec.resolution / g.resolution_m
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        return  # not nested lattices: leave the prior as carved
+    k = round(ratio)
+    hits, passes = terrain.hits.data, terrain.passes.data
+    rows, cols = hits.shape[0], hits.shape[1]
+    off = np.rint((np.asarray(spec.origin_xy) - np.asarray(g.origin_ne)) / g.resolution_m)
+    tile = np.zeros((rows * k, cols * k), dtype=bool)
+    r0, c0 = int(off[0]), int(off[1])
+    src = np.asarray(world.free)
+    sr = slice(max(r0, 0), min(r0 + rows * k, src.shape[0]))
+    sc = slice(max(c0, 0), min(c0 + cols * k, src.shape[1]))
+    if sr.start < sr.stop and sc.start < sc.stop:
+        tile[sr.start - r0 : sr.stop - r0, sc.start - c0 : sc.stop - c0] = src[sr, sc]
+    all_free = tile.reshape(rows, k, cols, k).all(axis=(1, 3))
+    passes[all_free & (hits == 0) & (passes == 0)] = 1
 
 
 def _save_prior(terrain: ImplicitTerrain, path: Path) -> None:
