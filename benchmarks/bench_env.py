@@ -288,6 +288,39 @@ def bench_batched(world: str, sizes: list[int], env_steps: int) -> list[dict[str
     return [r for r in rows if r["n"] in sizes]
 
 
+def memory_beyond_world(world: str, n: int) -> dict[str, float]:
+    """Bytes a batch of n robots allocates beyond the world (tracemalloc, NumPy included).
+
+    The world and its derived tables (distance field, boundary index) are loaded and built
+    first by a batch of one; then the n-robot batch is made, every robot reset and stepped 3
+    times, and the traced peak is taken.
+    """
+    import tracemalloc
+
+    from corobot_env.envs.batch import RobotBatch
+    from corobot_env.envs.corobot_rhc import EnvConfig, draw_start_goal
+    from corobot_env.worlds import load_world
+
+    cfg = EnvConfig(world=world)
+    w = load_world(world)
+    rng = np.random.default_rng(0)
+
+    def run(k: int) -> None:
+        batch = RobotBatch(cfg, [w] * k)
+        for i in range(k):
+            r = np.random.default_rng(i)
+            batch.reset_robot(i, *draw_start_goal(w, None, cfg, r, {}), r)
+        for _ in range(3):
+            batch.step(rng.uniform(-1, 1, (k, 2)))
+
+    run(1)  # tables, caches, compiled kernels
+    tracemalloc.start()
+    run(n)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {"n": n, "peak_mb": peak / 2**20}
+
+
 PEERS = {"ir-sim": "ir-sim==2.12.*", "irsim-x": "irsim-x"}
 
 
@@ -317,7 +350,7 @@ def _peer_python(name: str, spec: str, root: Path) -> tuple[Path | None, str]:
     )
     if check.returncode != 0:
         return None, f"import irsim failed: {check.stderr.strip()[-200:]}"
-    return py, check.stdout.strip()
+    return py, (check.stdout.strip().splitlines() or ["?"])[-1]
 
 
 def bench_peers(seconds: float, root: Path) -> dict[str, Any]:
@@ -470,8 +503,14 @@ def batched_and_peers(out: dict[str, Any], args: argparse.Namespace) -> None:
             print(
                 f"batched ×{r['n']:<4d} {r['world']:16s} {r['env_steps_per_s']:8.0f} env-steps/s, "
                 f"{1e6 * r['cpu_s_per_env_step']:.0f} CPU-µs per env-step, RSS "
-                f"{r['rss_mb']:.0f} MB ({mem:.0f} MB beyond a batch of 1)"
+                f"{r['rss_mb']:.0f} MB ({mem:+.0f} MB vs a batch of 1)"
             )
+    if args.batched:
+        mem = out["memory_beyond_world"] = memory_beyond_world(args.worlds[-1], max(args.batched))
+        print(
+            f"memory       ×{mem['n']} robots allocate {mem['peak_mb']:.1f} MB beyond the world "
+            "(tracemalloc peak: batch, resets, 3 steps)"
+        )
     if args.peers:
         out["peers"] = bench_peers(args.peer_seconds, args.peer_dir)
         rates = [v["steps_per_s"] for v in out["peers"].values() if "steps_per_s" in v]

@@ -354,16 +354,19 @@ def rl_throughput(quick: bool) -> Section:
         base, timesteps=steps, max_wall_s=0.0, eval_freq=0, checkpoint_freq=0,
         progress_bar=False, tensorboard=False,
     )  # fmt: skip
-    with tempfile.TemporaryDirectory() as out:
-        result = train(config, out)
-    body = (
-        f"`corobot train --config corobot_env/data/policies/{shipped.name}` cut to "
-        f"{steps:,} steps (no evaluation, checkpoints or TensorBoard), {config.n_envs} "
-        f"{config.vec_env} envs on campus-easy: {result.steps_this_run:,} env steps in "
-        f"{result.wall_s:.1f} s of `learn` = **{result.steps_per_s:,.0f} env steps/s** "
-        f"(goal ≥ 1,000 on 2 cores; worker start-up not included)."
-    )
-    return title, body
+    lines = []
+    for vec_env in (config.vec_env, "batched"):  # the shipped one, then the native batch
+        run = dataclasses.replace(config, vec_env=vec_env)
+        with tempfile.TemporaryDirectory() as out:
+            result = train(run, out)
+        lines.append(
+            f"`corobot train --config corobot_env/data/policies/{shipped.name} --vec-env "
+            f"{vec_env}` cut to {steps:,} steps (no evaluation, checkpoints or TensorBoard), "
+            f"{run.n_envs} envs on campus-easy: {result.steps_this_run:,} env steps in "
+            f"{result.wall_s:.1f} s of `learn` = **{result.steps_per_s:,.0f} env steps/s** "
+            f"(load average {os.getloadavg()[0]:.1f}; worker start-up not included)."
+        )
+    return title, "\n\n".join(lines)
 
 
 SECTIONS: dict[str, Callable[[argparse.Namespace], Section]] = {
