@@ -6,9 +6,14 @@ parameters, the suite, seeds, versions, wall time and load average), ``metrics.p
 spread) and ``trajectories_<scenario>.png`` (every policy's true paths over the truth map);
 prints the summary table.
 
+A corpus suite (``corpus-easy``, ``corpus-hard``: the test splits of every corpus world's
+suite, :mod:`corobot_env.worlds.world_suites`) runs every member on its own world; the summary
+has a row per (member suite, policy) and one per policy over all of them (suite = the corpus).
+
 Example::
 
     corobot bench --suite campus-easy --policies rhc,dwa,astar-pp,apf --seeds 3 --out bench/
+    corobot bench --suite corpus-easy --policies rhc,dwa,astar-pp,apf --seeds 1 --out corpus/
 """
 
 from __future__ import annotations
@@ -25,15 +30,24 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from corobot_env.cli._checks import positive_int
 from corobot_env.evaluation.errors import EvaluationError
 from corobot_env.evaluation.executors import EXECUTORS
+
+#: Options naming output folders (checked before the run: see ``cli._checks``).
+OUTPUT_FOLDERS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``corobot bench``."""
     parser.add_argument("--suite", required=True, help="shipped suite name or suite JSON path")
-    parser.add_argument("--policies", default="rhc,dwa,astar-pp,apf", help="comma-separated")
-    parser.add_argument("--seeds", type=int, default=3, help="seeds per (policy, scenario)")
+    parser.add_argument(
+        "--policies", default="rhc,dwa,astar-pp,apf",
+        help="comma-separated registry names; a trained model as NAME:PATH (ppo:runs/ppo.zip)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seeds", type=positive_int, default=3, help="seeds per (policy, scenario)"
+    )
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
@@ -41,12 +55,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="which scenarios (default: the test split)",
     )  # fmt: skip
     parser.add_argument("--scenarios", default=None, help="comma-separated scenario ids only")
-    parser.add_argument("--executor", choices=EXECUTORS, default="process")
+    parser.add_argument(
+        "--executor", choices=EXECUTORS, default="process",
+        help="where episodes run: worker processes (default), this process, or Ray",
+    )  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
     parser.add_argument("--safety-distance", type=float, default=None, metavar="M",
                         help="unsafe_time_frac threshold, m (default 0.2)")  # fmt: skip
-    parser.add_argument("--max-steps", type=int, default=None, help="env time limit, steps")
+    parser.add_argument(
+        "--max-steps", type=positive_int, default=None, help="env time limit, steps (≥ 1)"
+    )
     parser.add_argument(
         "--policy-arg", action="append", default=[], metavar="POLICY:KEY=VALUE",
         help="override one parameter, e.g. dwa:w_heading=0.8 (repeatable)",
@@ -95,6 +114,26 @@ def _check_types(pol: str, params: Any, values: dict[str, Any]) -> None:
                 f"--policy-arg {pol}:{key}={value!r}: {key} is {type(old).__name__} "
                 f"(now {old!r}), not {type(value).__name__}"
             )
+
+
+def parse_policy_specs(specs: list[str]) -> tuple[list[str], dict[str, str]]:
+    """``["rhc", "ppo:runs/ppo.zip"]`` → (["rhc", "ppo"], {"ppo": "runs/ppo.zip"}).
+
+    ``NAME:PATH`` is the one policy-spec syntax of ``corobot eval --policy`` and ``corobot bench
+    --policies``: a trained model for ``ppo``/``sac`` (``--policy-arg ppo:path=PATH`` still
+    works: it is an ordinary parameter override).
+    """
+    names: list[str] = []
+    paths: dict[str, str] = {}
+    for spec in specs:
+        name, sep, path = spec.partition(":")
+        name = name.strip().lower()
+        if sep and not path:
+            raise EvaluationError(f"--policies {spec!r}: NAME:PATH needs a path after ':'")
+        if sep:
+            paths[name] = path
+        names.append(name)
+    return names, paths
 
 
 def policy_kwargs(policies: list[str], overrides: list[str]) -> dict[str, dict[str, Any]]:
@@ -170,13 +209,16 @@ def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, A
     from corobot_env.evaluation import bench
     from corobot_env.evaluation.episode import SAFETY_DISTANCE_M
 
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    specs = [p.strip() for p in args.policies.split(",") if p.strip()]
+    policies, paths = parse_policy_specs(specs)
     unknown = [p for p in policies if p not in POLICIES]
     if unknown:
         raise EvaluationError(
             f"unknown policy {unknown[0]!r}; known policies: {', '.join(POLICIES)}"
         )
     kwargs = policy_kwargs(policies, args.policy_arg)
+    for name, path in paths.items():
+        kwargs.setdefault(name, {})["path"] = path
     env_kwargs = {"max_episode_steps": args.max_steps} if args.max_steps else {}
     safety = SAFETY_DISTANCE_M if args.safety_distance is None else args.safety_distance
     ids = args.scenarios.split(",") if args.scenarios else None
@@ -205,8 +247,8 @@ def _truth_loader(args: argparse.Namespace, tasks: list[Any]) -> Future[Any] | N
     return future
 
 
-def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list[Any],
-           meta: dict[str, Any], truth: Future[Any] | None = None,
+def _write(args: argparse.Namespace, suites: list[Any], tasks: list[Any], results: list[Any],
+           meta: dict[str, Any], truth: Future[Any] | None = None, name: str = "",
            ) -> list[dict[str, Any]]:  # fmt: skip
     """episodes.csv, summary.csv, params.json and the plots; returns the summary rows."""
     from corobot_env.evaluation import bench, report
@@ -216,26 +258,40 @@ def _write(args: argparse.Namespace, suite: Any, tasks: list[Any], results: list
     report.write_episodes(results, out / "episodes.csv")
     report.write_traces(results, out / "traces.npz")
     summary = report.summarize(results)
+    if len(suites) > 1:  # one row per policy over every member suite
+        summary += report.summarize([dataclasses.replace(r, suite=name) for r in results])
     report.write_csv(summary, out / "summary.csv")
     (out / "params.json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
     if not args.no_plots:
         from corobot_env.evaluation import plots
 
         plots.plot_metrics(results, out / "metrics.png")
-        scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in results)]
-        grid = truth.result() if truth is not None else bench.world_truth(tasks[0])
-        plots.plot_trajectories(results, grid, scenarios, out)
+        for suite in suites:
+            mine = [r for r in results if r.suite == suite.name]
+            first = next((t for t in tasks if t.suite.name == suite.name), None)
+            if not mine or first is None:
+                continue
+            scenarios = [suite.scenario(i) for i in dict.fromkeys(r.scenario for r in mine)]
+            single = len(suites) == 1 and truth is not None
+            grid = truth.result() if single and truth is not None else bench.world_truth(first)
+            folder = out if len(suites) == 1 else out / suite.name
+            folder.mkdir(parents=True, exist_ok=True)
+            plots.plot_trajectories(mine, grid, scenarios, folder)
     return summary
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark and write its outputs; returns the exit status."""
     from corobot_env.evaluation import bench, report
-    from corobot_env.worlds.scenarios import load_suite
+    from corobot_env.worlds.world_suites import load_suites
 
-    suite = load_suite(args.suite)
-    tasks, kwargs, safety = _tasks(args, suite)
-    print(f"corobot bench: {len(tasks)} episodes on {suite.name} ({args.executor})", flush=True)
+    name, suites = load_suites(args.suite)
+    tasks: list[Any] = []
+    for suite in suites:
+        more, kwargs, safety = _tasks(args, suite)
+        tasks += more
+    worlds = ", ".join(dict.fromkeys(s.world for s in suites))
+    print(f"corobot bench: {len(tasks)} episodes on {name} ({args.executor})", flush=True)
     t0, load0 = time.perf_counter(), _load()
 
     def progress(done: int, total: int) -> None:
@@ -248,16 +304,22 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     policies = list(dict.fromkeys(t.policy for t in tasks))
     meta = {
-        "suite": suite.name, "suite_arg": str(args.suite), "world": suite.world,
-        "map_access": suite.map_access,
+        "suite": name, "suite_arg": str(args.suite), "world": worlds,
+        "members": [s.name for s in suites] if len(suites) > 1 else None,
+        "map_access": ", ".join(dict.fromkeys(s.map_access for s in suites)),
         "policies": {p: policy_parameters(p, kwargs.get(p, {})) for p in policies},
         "seeds": [args.seed0 + k for k in range(args.seeds)], "executor": args.executor,
         "split": args.split, "safety_distance_m": safety,
         "wall_s": round(time.perf_counter() - t0, 1), "versions": _versions(),
         "load_average": {"start": load0, "end": _load()},
     }  # fmt: skip
-    summary = _write(args, suite, tasks, results, meta, truth)
-    print(report.format_table(summary))
+    summary = _write(args, suites, tasks, results, meta, truth, name)
+    if len(suites) > 1:
+        for suite in suites:
+            print(report.format_table([r for r in summary if r["suite"] == suite.name]))
+        print(report.format_table([r for r in summary if r["suite"] == name]))
+    else:
+        print(report.format_table(summary))
     plots = "" if args.no_plots else ", plots"
     print(f"wrote {args.out}/episodes.csv, summary.csv, traces.npz, params.json{plots}")
     return 0

@@ -62,10 +62,17 @@ def check_actions(actions: npt.ArrayLike, n: int) -> F64:
 
     Nothing is changed by a rejected batch (the caller validates before stepping).
     """
+    if isinstance(actions, (str, bytes)):
+        raise EnvError(f"step: actions must be numbers of shape ({n}, 2), got {actions!r}")
     try:
-        a = np.asarray(actions, dtype=np.float64)
+        raw = np.asarray(actions)
     except (TypeError, ValueError) as exc:
         raise EnvError(f"step: actions must be numbers of shape ({n}, 2), got {actions!r}") from exc
+    if raw.dtype.kind not in "iuf":
+        raise EnvError(
+            f"step: actions must be real numbers (an int or float array), got dtype {raw.dtype}"
+        )
+    a = raw.astype(np.float64)
     if a.shape != (n, 2):
         raise EnvError(
             f"step: actions must have shape ({n}, 2) (one [left, right] per robot), "

@@ -7,6 +7,9 @@ picks one (``None`` leaves a stream out). Time stamps are the header stamps (int
 receive times; a topic whose header stamps are all zero falls back to receive times, with a
 warning. Orientation is converted ENU/FLU → NED/FRD; the IMU's mounting rotation is the
 rig's job and is not applied here (its ``frame_id`` is kept in ``metadata["frame_ids"]``).
+A ROS 2 bag that was never closed (no ``metadata.yaml``, an MCAP file without its summary or
+cut anywhere) is read up to its last committed record (:mod:`.bag_salvage`), with a warning
+and a ``truncated`` issue saying what was read and what was lost.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ import numpy as np
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.readers import _rosmsgs as rm
 from corobot_env.fusion.readers._common import Issues, drop_unsorted
+from corobot_env.fusion.readers._no_return import reading_fates
+from corobot_env.fusion.readers.bag_salvage import SalvagedBag, open_salvaged, storage_file
 from corobot_env.fusion.types import SensorLog
 
 _ROWS: dict[str, Callable[[Any], tuple[float, ...] | None]] = {
@@ -70,11 +75,32 @@ def _open(path: Path) -> Any:
         reader = AnyReader(paths, default_typestore=get_typestore(Stores.LATEST))
         reader.open()
     except Exception as exc:  # rosbags raises many types for damaged files
+        storage = storage_file(path)
+        if storage is not None:  # an unclosed or cut ROS 2 bag: read its committed part
+            salvaged = open_salvaged(storage)
+            warnings.warn(salvaged.loss, stacklevel=3)
+            return salvaged
         raise LogError(
             f"{path}: cannot open the bag, truncated or corrupt ({exc}); a truncated ROS 1 bag "
             "may be recovered with `rosbag reindex`"
         ) from exc
     return reader
+
+
+def _msgcount(conn: Any) -> int:
+    """A connection's message count as the bag's metadata states it (0 when not a count).
+
+    Only used to rank topics of one type; a ``metadata.yaml`` with ``message_count: lots`` or
+    ``1e3`` must not end the read.
+    """
+    value = getattr(conn, "msgcount", 0)
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        return 0
+    try:
+        count = int(value)
+    except (TypeError, ValueError, OverflowError):
+        return 0
+    return max(count, 0)
 
 
 def _choose_topics(
@@ -85,7 +111,7 @@ def _choose_topics(
     count: dict[str, int] = {}
     types: dict[str, str] = {}
     for c in conns:
-        count[c.topic] = count.get(c.topic, 0) + int(c.msgcount)
+        count[c.topic] = count.get(c.topic, 0) + _msgcount(c)
         types[c.topic] = c.msgtype
     present = ", ".join(f"{t} ({types[t]})" for t in sorted(types)) or "none"
     asked = dict(topics or {})
@@ -183,7 +209,7 @@ def _times(acc: _Acc, stream: str, issues: Issues, meta: dict[str, Any]) -> np.n
     return keep
 
 
-def _scan_stream(acc: _Acc, keep: np.ndarray, issues: Issues) -> Any:
+def _scan_stream(acc: _Acc, keep: np.ndarray, issues: Issues, meta: dict[str, Any]) -> Any:
     if not keep.any():
         return None
     geoms = [g for g, k in zip(acc.geometry, keep.tolist(), strict=True) if k]
@@ -194,7 +220,25 @@ def _scan_stream(acc: _Acc, keep: np.ndarray, issues: Issues) -> Any:
             issues.add(acc.where[i], "scan geometry differs from most scans'", "geometry")
     t = np.array(acc.t, dtype=np.int64)[keep]
     ranges = [r for r, k in zip(acc.rows, keep.tolist(), strict=True) if k]
+    meta["readings"] = scan_readings(np.stack(ranges).astype(np.float64), common[3], common[4])
     return rm.scan_stream(t, ranges, common)
+
+
+def scan_readings(raw: np.ndarray, range_min: float, range_max: float) -> dict[str, Any]:
+    """``metadata["readings"]`` of (S, B) LaserScan ranges (m), counted by reason.
+
+    The message's ``range_max`` is the no-return threshold; NaN and ±inf (REP 117: no return)
+    and readings outside [``range_min``, ``range_max``) are not returns.
+    """
+    _, counts, lines = reading_fates(raw, range_min, range_max)
+    return {
+        "no_return_threshold_m": float(range_max),
+        "no_return_source": "range_max",
+        "no_return_rule": f"readings at or above the scans' range_max {range_max:g} m, NaN or "
+        "infinite are no return",
+        "counts": counts,
+        "lines": lines,
+    }
 
 
 _BUILD = {"gps": rm.gps_stream, "imu": rm.imu_stream, "odom": rm.odom_stream}
@@ -208,7 +252,7 @@ def _build(accs: dict[str, _Acc], issues: Issues, meta: dict[str, Any]) -> dict[
         if stream == "odom":
             meta["odom_child_frame_id"] = acc.child_frame_id
         if stream == "scan":
-            streams[stream] = _scan_stream(acc, keep, issues)
+            streams[stream] = _scan_stream(acc, keep, issues, meta)
         elif keep.any():
             rows = np.array([r for r, k in zip(acc.rows, keep.tolist(), strict=True) if k])
             t = np.array(acc.t, dtype=np.int64)[keep]
@@ -243,6 +287,8 @@ def read_rosbag(
     path = Path(path)
     issues = Issues(str(path), strict=strict)
     reader = _open(path)
+    if isinstance(reader, SalvagedBag):
+        issues.add("end of bag", reader.loss.split(": ", 1)[-1], "truncated")
     try:
         chosen, others = _choose_topics(reader, topics, str(path))
         accs = _read_all(reader, chosen, issues)
