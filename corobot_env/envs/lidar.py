@@ -251,7 +251,7 @@ def _trace(
     if backend in ("auto", "boundary") and HAVE_NUMBA:
         from corobot_env.envs.lidar_boundary import trace_poses
 
-        return trace_poses(grid, poses, params)
+        return trace_poses(grid, poses, params, _body_dirs(params))
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     rel = _origins(poses, c, s, params) - grid.origin_ne
     table = grid.cached("lidar_step_table", lambda: step_table(grid))

@@ -26,15 +26,12 @@ the marching cast does. Frames: grid-relative N-E metres (the grid's origin corn
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from corobot_env.worlds.grid import OccupancyGrid2D
-
-if TYPE_CHECKING:
-    from corobot_env.envs.lidar import LidarParams
 
 try:  # numba is optional: without it the marching numpy caster is used (lidar.py)
     from numba import njit
@@ -379,7 +376,10 @@ PARALLEL_MIN_POSES = 4  # fewer poses than this run on one thread (no thread-poo
 
 
 def trace_poses(
-    grid: OccupancyGrid2D, poses: npt.NDArray[np.float64], params: LidarParams
+    grid: OccupancyGrid2D,
+    poses: npt.NDArray[np.float64],
+    params: Any,
+    body: npt.NDArray[np.float64],
 ) -> npt.NDArray[np.float64]:
     """Exact first-hit distances (P, B), m (``inf``: none), for (P, 3) robot poses at once.
 
@@ -387,17 +387,17 @@ def trace_poses(
         grid: the truth.
         poses: (P, 3) robot ``[N, E, yaw]`` of the CM (NED m, rad); the sensor sits at the mount
             offset of ``params``.
-        params: beam geometry, range limit and mount.
+        params: the :class:`~corobot_env.envs.lidar.LidarParams` (beam geometry, range limit,
+            mount).
+        body: (B, 2) body-frame beam directions (with the mount yaw) of ``params``.
     """
-    from corobot_env.envs.lidar import _body_dirs
-
     ix = boundary_index(grid)
     out = np.empty((poses.shape[0], params.n_beams))
     kernel = _trace_many if poses.shape[0] >= PARALLEL_MIN_POSES else _trace_serial
     kernel(
         np.ascontiguousarray(poses, dtype=np.float64), params.mount_x_m, params.mount_y_m,
         params.mount_yaw_rad, float(grid.origin_ne[0]), float(grid.origin_ne[1]),
-        _body_dirs(params), params.angle_min_rad, params.angle_increment_rad, grid.resolution_m,
+        body, params.angle_min_rad, params.angle_increment_rad, grid.resolution_m,
         params.range_max_m, ix.starts, ix.cells, ix.centres, ix.tiles_n, ix.tiles_e,
         ix.occupied, out,
     )  # fmt: skip

@@ -5,8 +5,8 @@ in one :class:`~corobot_env.envs.batch.RobotBatch`, no worker processes) and spe
 ``VecEnv`` protocol: ``reset()`` → observations, ``step_wait()`` → (obs, rewards, dones, infos)
 with ``infos[i]["terminal_observation"]`` and ``"TimeLimit.truncated"`` on an episode's end.
 What the Subproc/DummyVecEnv path gets from its wrappers it gets here per robot: a
-:class:`~corobot_env.baselines.rl.envs.ScenarioDraw` supplies every reset's options (the same
-sampling, augmentation and curriculum as ``ScenarioSampler``; ``env_method
+:class:`~corobot_env.baselines.rl.scenario_draw.ScenarioDraw` supplies every reset's options (the
+same sampling, augmentation and curriculum as ``ScenarioSampler``; ``env_method
 ("set_curriculum_level", x)`` reaches them), and the episode statistics of SB3's ``Monitor``
 (``info["episode"]`` and ``monitor/env<k>.monitor.csv``) are written for each robot.
 """
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from corobot_env.baselines.rl.envs import ScenarioDraw
 from corobot_env.baselines.rl.errors import RLError
+from corobot_env.baselines.rl.scenario_draw import ScenarioDraw
 
 try:
     from stable_baselines3.common.vec_env import VecEnv
