@@ -16,7 +16,7 @@ dropouts come only from the ``numpy.random.Generator`` passed in.
 
 Backends (all exact, equal to rounding; ``docs/env-models.md`` has the measurements): by default
 the boundary-cell cast of :mod:`.lidar_boundary` (numba; each nearby obstacle square projected
-onto the beam fan, ~2–3× faster than marching on the campus world), the marching numba kernel
+onto the beam fan, ~3× faster than marching on the campus world), the marching numba kernel
 above (``backend="numba"``, the reference it is tested against), and a vectorised numpy version
 of the marching rule (``backend="numpy"``, used automatically without numba).
 
