@@ -130,9 +130,9 @@ def _octomap(pts: np.ndarray, ours_s: float) -> str:
     )
 
 
-def _run_main(mod: Any) -> str:
+def _run_main(mod: Any, args: list[str] | None = None) -> str:
     argv = sys.argv
-    sys.argv = [mod.__name__]
+    sys.argv = [mod.__name__, *(args or [])]
     try:
         return captured(mod.main)
     finally:
@@ -168,7 +168,10 @@ def env_steps(quick: bool) -> Section:
     body = "\n".join(lines)
     mod = peer("bench_env")
     if mod is not None and hasattr(mod, "main"):
-        body += "\n\nbench_env.py (with ir-sim when installed):\n\n" + _run_main(mod)
+        body += (
+            "\n\n`bench_env.py --peers` (batched env; ir-sim and irsim-x from their own venvs):\n\n"
+        )
+        body += _run_main(mod, ["--peers"])
     else:
         body += "\n\nbench_env.py not present: no ir-sim comparison here."
     return "Env step", body
