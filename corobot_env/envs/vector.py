@@ -43,11 +43,11 @@ from gymnasium.vector.utils import batch_space
 from corobot_env import MAX_EPISODE_STEPS
 from corobot_env.envs.batch import RobotBatch, check_actions
 from corobot_env.envs.corobot_rhc import (
-    RESET_OPTIONS,
     EnvConfig,
     _check_suite_world,
     _load_suite,
     _load_world,
+    check_reset_options,
     draw_start_goal,
 )
 from corobot_env.envs.errors import EnvError
@@ -147,15 +147,15 @@ class CorobotVectorEnv(VectorEnv):
     ) -> tuple[dict[str, F32], dict[str, Any]]:
         """Reset every robot (or those of ``options["reset_mask"]``); robot i's seed is s + i."""
         n = self.num_envs
+        if options is not None and not isinstance(options, dict):
+            raise EnvError(f"reset: options must be a dict or None, got {type(options).__name__}")
         opts = dict(options or {})
         mask = np.asarray(opts.pop("reset_mask", np.ones(n, dtype=bool)), dtype=bool)
         if mask.shape != (n,):
             raise EnvError(f"reset: reset_mask must have shape ({n},), got {mask.shape}")
         if not self._has_state and not mask.all():
             raise EnvError("reset: the first reset must reset every robot (no reset_mask)")
-        unknown = sorted(set(opts) - RESET_OPTIONS)
-        if unknown:
-            raise EnvError(f"reset: unknown options {unknown}; allowed: {sorted(RESET_OPTIONS)}")
+        opts = check_reset_options(opts)  # the single env's rules for the other options
         if seed is None:
             seeds: list[int | None] = [None] * n
         elif isinstance(seed, int | np.integer):

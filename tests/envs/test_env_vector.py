@@ -120,3 +120,18 @@ def test_one_world_per_robot() -> None:
     assert obs["scan"].shape == (2, 1081)
     with pytest.raises(EnvError, match="worlds"):
         _vec(3, worlds=["small-test"])
+
+
+def test_bad_reset_options_and_partial_resets() -> None:
+    venv = _vec(3)
+    with pytest.raises(EnvError, match="unknown options"):
+        venv.reset(seed=0, options={"stat": [0, 0]})
+    with pytest.raises(EnvError, match="first reset"):
+        venv.reset(seed=0, options={"reset_mask": [True, False, True]})
+    venv.reset(seed=0)
+    pose1 = venv._batch.pose[1].copy()
+    venv.step(np.full((3, 2), 0.5))
+    moved = venv._batch.pose[1].copy()
+    venv.reset(options={"reset_mask": np.array([True, False, False])})
+    np.testing.assert_array_equal(venv._batch.pose[1], moved)  # robot 1 kept its episode
+    assert not np.array_equal(moved, pose1)
