@@ -517,9 +517,12 @@ def batched_and_peers(out: dict[str, Any], args: argparse.Namespace) -> None:
         campus = out["single"][-1]
         if rates:
             ratio = out["ratio_vs_faster_peer"] = campus["steps_per_s"] / max(rates)
+            cpu_peer = min(v["cpu_s_per_step"] for v in out["peers"].values() if "steps_per_s" in v)
+            ratio_cpu = out["ratio_vs_faster_peer_cpu"] = cpu_peer * campus["steps_per_cpu_s"]
             print(
-                f"single env {campus['world']} / faster peer = {ratio:.1f}× "
-                "(wall steps/s; the peers' world is far simpler than the campus map)"
+                f"single env {campus['world']} / faster peer = {ratio:.1f}× (wall steps/s), "
+                f"{ratio_cpu:.1f}× (CPU per step; the peers' CPU includes their start-up); the "
+                "peers' world is far simpler than the campus map"
             )
 
 
