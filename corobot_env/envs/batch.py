@@ -57,35 +57,43 @@ F64 = npt.NDArray[np.float64]
 __all__ = ["Nav", "RobotBatch", "check_actions", "nav_reset", "nav_step"]
 
 
-def check_actions(actions: npt.ArrayLike, n: int) -> F64:
-    """(n, 2) float64 actions clipped to [-1, 1]; raises :class:`EnvError` naming a bad robot.
+def check_actions(actions: Any, n: int, *, single: bool = False) -> F64:
+    """Actions validated exactly, clipped to [−1, 1], float64; :class:`EnvError` if bad.
 
-    Nothing is changed by a rejected batch (the caller validates before stepping).
+    Accepted: a real numeric array (a list or tuple of numbers counts) of shape (n, 2), or (2,)
+    when ``single`` (the single env's one action). Shapes such as (1, 2) or (2, 1) for one
+    robot, complex, boolean, string or object values and NaN/inf raise, naming the robot whose
+    action is bad; nothing is changed by a rejected batch (callers validate before stepping).
     """
+    want = (2,) if single else (n, 2)
+    what = "action" if single else "actions"
     if isinstance(actions, (str, bytes)):
-        raise EnvError(f"step: actions must be numbers of shape ({n}, 2), got {actions!r}")
+        raise EnvError(f"step: {what} must be numbers (left, right), got {actions!r}")
     try:
         raw = np.asarray(actions)
     except (TypeError, ValueError) as exc:
-        raise EnvError(f"step: actions must be numbers of shape ({n}, 2), got {actions!r}") from exc
+        raise EnvError(f"step: {what} must be numbers of shape {want}, got {actions!r}") from exc
     if raw.dtype.kind not in "iuf":
         raise EnvError(
-            f"step: actions must be real numbers (an int or float array), got dtype {raw.dtype}"
+            f"step: {what} must be real numbers (an int or float array), got dtype {raw.dtype}"
         )
-    a = raw.astype(np.float64)
-    if a.shape != (n, 2):
+    if raw.shape != want:
         raise EnvError(
-            f"step: actions must have shape ({n}, 2) (one [left, right] per robot), "
-            f"got shape {a.shape}"
+            f"step: {what} must have shape {want} (one [left, right] per robot), "
+            f"got shape {raw.shape}"
         )
+    a = raw.astype(np.float64).reshape(-1, 2)
     bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
     if bad.size:
         i = int(bad[0])
+        who = "" if single else f" of robot {i}"
         raise EnvError(
-            f"step: action of robot {i} is {a[i].tolist()} (NaN or inf); actions must be finite "
-            f"(robots with non-finite actions: {bad.tolist()}); nothing was stepped"
+            f"step: action{who} is {a[i].tolist()} (NaN or inf); actions must be finite"
+            + ("" if single else f" (robots with non-finite actions: {bad.tolist()})")
+            + "; nothing was stepped"
         )
-    return np.minimum(np.maximum(a, -1.0), 1.0)
+    clipped = np.minimum(np.maximum(a, -1.0), 1.0)
+    return clipped[0] if single else clipped
 
 
 # ------------------------------------------------------------------------- sensors and EKF

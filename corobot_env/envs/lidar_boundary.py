@@ -26,12 +26,38 @@ the marching cast does. Frames: grid-relative N-E metres (the grid's origin corn
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from corobot_env.worlds.grid import OccupancyGrid2D
+
+
+class BeamGeometry(Protocol):
+    """What the cast reads of :class:`corobot_env.envs.lidar.LidarParams` (m, rad; read-only)."""
+
+    @property
+    def n_beams(self) -> int: ...
+
+    @property
+    def mount_x_m(self) -> float: ...
+
+    @property
+    def mount_y_m(self) -> float: ...
+
+    @property
+    def mount_yaw_rad(self) -> float: ...
+
+    @property
+    def angle_min_rad(self) -> float: ...
+
+    @property
+    def angle_increment_rad(self) -> float: ...
+
+    @property
+    def range_max_m(self) -> float: ...
+
 
 try:  # numba is optional: without it the marching numpy caster is used (lidar.py)
     from numba import njit
@@ -378,8 +404,8 @@ PARALLEL_MIN_POSES = 4  # fewer poses than this run on one thread (no thread-poo
 def trace_poses(
     grid: OccupancyGrid2D,
     poses: npt.NDArray[np.float64],
-    params: Any,
-    body: npt.NDArray[np.float64],
+    params: BeamGeometry,
+    body_dirs: npt.NDArray[np.float64],
 ) -> npt.NDArray[np.float64]:
     """Exact first-hit distances (P, B), m (``inf``: none), for (P, 3) robot poses at once.
 
@@ -387,9 +413,9 @@ def trace_poses(
         grid: the truth.
         poses: (P, 3) robot ``[N, E, yaw]`` of the CM (NED m, rad); the sensor sits at the mount
             offset of ``params``.
-        params: the :class:`~corobot_env.envs.lidar.LidarParams` (beam geometry, range limit,
-            mount).
-        body: (B, 2) body-frame beam directions (with the mount yaw) of ``params``.
+        params: beam geometry, range limit and mount.
+        body_dirs: (B, 2) unit beam directions in the body frame [x forward, y right], with
+            the mount yaw (``lidar.beam_directions_body``).
     """
     ix = boundary_index(grid)
     out = np.empty((poses.shape[0], params.n_beams))
@@ -397,7 +423,7 @@ def trace_poses(
     kernel(
         np.ascontiguousarray(poses, dtype=np.float64), params.mount_x_m, params.mount_y_m,
         params.mount_yaw_rad, float(grid.origin_ne[0]), float(grid.origin_ne[1]),
-        body, params.angle_min_rad, params.angle_increment_rad, grid.resolution_m,
+        body_dirs, params.angle_min_rad, params.angle_increment_rad, grid.resolution_m,
         params.range_max_m, ix.starts, ix.cells, ix.centres, ix.tiles_n, ix.tiles_e,
         ix.occupied, out,
     )  # fmt: skip

@@ -30,8 +30,6 @@ if TYPE_CHECKING:
 
 ENV_ID = "Corobot-RHC-v0"
 
-__all__ = ["ENV_ID", "ScenarioDraw", "ScenarioSampler", "make_vec_env"]
-
 
 class ScenarioSampler(gym.Wrapper):
     """Draw every episode's start/goal with a :class:`ScenarioDraw` (same arguments).

@@ -1,7 +1,6 @@
-"""Each training episode's reset options from a pool of suite scenarios, with augmentation.
+"""Each episode's reset options drawn from a suite's scenarios (augmentation, curriculum).
 
-:class:`ScenarioDraw` is shared by the gym wrapper :class:`~corobot_env.baselines.rl.envs.
-ScenarioSampler` (one env) and the batched SB3 adapter (:mod:`.batched`, one draw per robot).
+Shared by the per-process envs (:mod:`.envs`) and the batched VecEnv (:mod:`.batched`).
 """
 
 from __future__ import annotations
@@ -13,8 +12,6 @@ from typing import Any
 import numpy as np
 
 from corobot_env.baselines.rl.errors import RLError
-
-__all__ = ["ScenarioDraw"]
 
 
 class ScenarioDraw:
