@@ -177,7 +177,7 @@ def trace_boundary(
     ``heading − angle_min − b·inc``, with ``angle_min`` and ``inc`` the ROS angle of beam 0 and
     the increment, rad); ``res`` and ``t_max`` the cell edge and the range limit, m;
     ``starts, cells, centres, tiles_n, tiles_e, occupied`` the :class:`BoundaryIndex`; ``dirs``
-    a (B, 8) scratch (dN, dE, 1/dN, 1/dE and the face offsets per beam); ``out`` the (B,) result.
+    a (B, 4) scratch (dN, dE, 1/dN, 1/dE per beam); ``out`` the (B,) result.
     """
     n_beams = body.shape[0]
     h, w = occupied.shape
@@ -187,8 +187,6 @@ def trace_boundary(
         dirs[b, 0], dirs[b, 1] = dn, de
         dirs[b, 2] = 1.0 / dn if dn != 0.0 else math.inf
         dirs[b, 3] = 1.0 / de if de != 0.0 else math.inf
-        dirs[b, 4], dirs[b, 5] = (0.0, 1.0) if dn > 0 else (1.0, 0.0)
-        dirs[b, 6], dirs[b, 7] = (0.0, 1.0) if de > 0 else (1.0, 0.0)
         out[b] = math.inf
     si, sj = math.floor(on / res), math.floor(oe / res)
     if 0 <= si < h and 0 <= sj < w and occupied[si, sj]:
@@ -337,17 +335,17 @@ def _slabs(
     for b in range(b0, b1):
         if out[b] <= near:
             continue
-        # dirs[b]: dN, dE, 1/dN, 1/dE, then the near and far face offsets (0 or 1) along N, E
-        if dirs[b, 0] != 0.0:
-            ta = ((i + dirs[b, 4]) * res - on) * dirs[b, 2]
-            tb = ((i + dirs[b, 5]) * res - on) * dirs[b, 2]
+        dn, de = dirs[b, 0], dirs[b, 1]
+        if dn != 0.0:
+            ta = ((i + (0 if dn > 0 else 1)) * res - on) * dirs[b, 2]
+            tb = ((i + (1 if dn > 0 else 0)) * res - on) * dirs[b, 2]
         elif i * res <= on <= (i + 1) * res:
             ta, tb = -math.inf, math.inf
         else:
             continue
-        if dirs[b, 1] != 0.0:
-            tc = ((j + dirs[b, 6]) * res - oe) * dirs[b, 3]
-            td = ((j + dirs[b, 7]) * res - oe) * dirs[b, 3]
+        if de != 0.0:
+            tc = ((j + (0 if de > 0 else 1)) * res - oe) * dirs[b, 3]
+            td = ((j + (1 if de > 0 else 0)) * res - oe) * dirs[b, 3]
         elif j * res <= oe <= (j + 1) * res:
             tc, td = -math.inf, math.inf
         else:
@@ -382,7 +380,7 @@ def _trace_many(
     pool), the serial one runs them in turn.
     """
     for k in _prange(poses.shape[0]):
-        dirs = np.empty((body.shape[0], 8))
+        dirs = np.empty((body.shape[0], 4))
         yaw = poses[k, 2]
         c, s = math.cos(yaw), math.sin(yaw)
         on = poses[k, 0] + c * mount_x - s * mount_y - origin_n
