@@ -7,7 +7,7 @@ the distance field, cell walks near obstacles). On the 6244 × 6069 campus truth
 This module computes the same first-hit distances the other way round:
 
 1. Once per grid, :func:`boundary_index` keeps only the **boundary** occupied cells (an occupied
-   cell with a free 4-neighbour, or on the grid's edge) and buckets them by 32 × 32-cell tiles:
+   cell with a free 4-neighbour, or on the grid's edge) and buckets them by 64 × 64-cell tiles:
    a ray from free space can only enter the occupied set through a boundary square, at the same
    parameter as through any interior one. On the campus world that is 195,000 cells (1.5 MB of
    int32 indices) instead of a 76 MB step table, and it stays in the CPU's cache.
@@ -68,7 +68,7 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
 
 __all__ = ["TILE_CELLS", "BoundaryIndex", "boundary_index", "trace_boundary", "trace_poses"]
 
-TILE_CELLS = 32  # tile edge in cells (1.6 m at 5 cm): a few dozen squares per tile on campus
+TILE_CELLS = 64  # tile edge in cells (3.2 m at 5 cm); A/B on campus: 32 → 64 cuts the cast ~20 %
 _ATAN_MARGIN_RAD = 1e-4  # ≫ the polynomial atan2's 1e-5 rad error
 
 
