@@ -69,7 +69,17 @@ def test_pickled_env_continues_identically(env_id: str) -> None:
 @pytest.mark.parametrize("env_id", IDS)
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_vector_envs(env_id: str, mode: str) -> None:
-    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode, **KW)
+    # Async workers are spawned, not forked: a forked child of a process whose numba thread
+    # pool already ran (a batched test before this one) is not safe. The single env below
+    # compiles and caches the kernels first, so the workers load them instead of racing to.
+    vector_kwargs = {"context": "spawn"} if mode == "async" else {}
+    warm = gym.make(env_id, **KW)
+    warm.reset(seed=0)
+    warm.step(warm.action_space.sample())
+    warm.close()
+    envs = gym.make_vec(
+        env_id, num_envs=2, vectorization_mode=mode, vector_kwargs=vector_kwargs, **KW
+    )
     try:
         obs, info = envs.reset(seed=[1, 2])
         assert obs["scan"].shape == (2, 1081) and obs["scan"].dtype == np.float32
@@ -82,7 +92,9 @@ def test_vector_envs(env_id: str, mode: str) -> None:
     # Worker 0 of a vector env replays a single env with the same seed.
     single = gym.make(env_id, **KW)
     o0, _ = single.reset(seed=1)
-    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode, **KW)
+    envs = gym.make_vec(
+        env_id, num_envs=2, vectorization_mode=mode, vector_kwargs=vector_kwargs, **KW
+    )
     try:
         ov, _ = envs.reset(seed=[1, 2])
         assert np.array_equal(ov["scan"][0], o0["scan"])
