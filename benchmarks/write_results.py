@@ -99,6 +99,8 @@ def bench_table(folder: Path) -> str:
         f"{meta['executor']}, wall {meta['wall_s']} s, "
         f"safety distance {meta['safety_distance_m']} m"
     )
+    commit = meta.get("versions", {}).get("git_commit")
+    info += f", run at commit {commit}" if commit else ", commit not recorded"
     load = meta.get("load_average")
     if load:
         info += (

@@ -204,7 +204,29 @@ def _versions() -> dict[str, str]:
             out[pkg] = version(pkg)
         except PackageNotFoundError:
             continue
+    commit = _git_commit()
+    if commit:
+        out["git_commit"] = commit
     return out
+
+
+def _git_commit() -> str | None:
+    """The source tree's commit (with ``+dirty`` for uncommitted changes), if it is a git tree."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{head}+dirty" if dirty else head or None
 
 
 def _tasks(args: argparse.Namespace, suite: Any) -> tuple[list[Any], dict[str, Any], float]:
