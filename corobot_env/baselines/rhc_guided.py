@@ -209,19 +209,7 @@ class GuidedRHCPolicy(RHCPolicy):
                 self._executed.append(np.column_stack([follow, np.full(len(follow), pos[2])]))
                 return
         self._record(plan)
-        if plan.status.moves:
-            self.controller.set_waypoints(plan.executed, final=plan.status is PlanStatus.GOAL)
-            self._executed.append(plan.executed.copy())
-            return
-        self.controller.set_waypoints(np.empty((0, 2)))
-        self._hold = self.settings.wait_periods
-
-    def _record(self, plan: Any) -> None:
-        self.last_plan, self._since_plan_s = plan, 0.0
-        self.plans.append(plan)
-        self.stats.replans += 1
-        self.stats.plan_ms.append(plan.plan_ms)
-        self.stats.statuses[plan.status.value] += 1
+        self._follow(plan)
 
     def _field_waypoints(self, pos: F64) -> F64 | None:
         """The next ``fallback_m`` of the field's path from ``pos`` (N-E m), if it is clear."""

@@ -333,19 +333,28 @@ class RHCPolicy:
     def _replan(self, pos: npt.NDArray[np.float64], psi: float, goal: npt.NDArray) -> None:
         sigma = self.context.position_sigma_m
         plan = self.planner.plan(self._plan_map(), pos, psi, goal, position_sigma_m=sigma)
+        self._record(plan)
+        self._follow(plan)
+        if not plan.status.moves:  # holding: look toward the goal's side while waiting
+            bearing = math.atan2(goal[1] - pos[1], goal[0] - pos[0])
+            self._look_sign = 1.0 if float(wrap_angle(bearing - psi)) >= 0.0 else -1.0
+
+    def _record(self, plan: Any) -> None:
+        """Keep ``plan`` as the last one and count it in the statistics."""
         self.last_plan, self._since_plan_s = plan, 0.0
         self.plans.append(plan)
         self.stats.replans += 1
         self.stats.plan_ms.append(plan.plan_ms)
         self.stats.statuses[plan.status.value] += 1
+
+    def _follow(self, plan: Any) -> None:
+        """Hand a moving plan's executed segment to the controller, else hold for a while."""
         if plan.status.moves:
             self.controller.set_waypoints(plan.executed, final=plan.status is PlanStatus.GOAL)
             self._executed.append(plan.executed.copy())
             return
         self.controller.set_waypoints(np.empty((0, 2)))
         self._hold = self.settings.wait_periods
-        bearing = math.atan2(goal[1] - pos[1], goal[0] - pos[0])
-        self._look_sign = 1.0 if float(wrap_angle(bearing - psi)) >= 0.0 else -1.0
 
     def _plan_map(self) -> Any:
         """The map the tree search checks against (the policy's map)."""
