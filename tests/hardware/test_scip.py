@@ -236,11 +236,16 @@ def test_frozen_sensor_raises_a_clear_error():
 
 
 def test_device_time_unwraps_past_24_bits():
+    # The in-process port advances the device's clock per read, not with the wall clock, so
+    # the first scans always come before the timer wraps and the later ones after it (over a
+    # served pty a loaded host could start reading after the wrap and never see it).
     device = ScipDevice(ramp, start_ms=(1 << 24) - 60)
-    with serve(device) as server, Utm30lx(server.url) as lidar:
+    with Utm30lx("emulated://utm", opener=DevicePort(device)) as lidar:
         lidar.start()
         stamps = [lidar.read().device_ms for _ in range(6)]
-    assert np.all(np.diff(stamps) > 0) and stamps[-1] > 1 << 24
+    assert stamps[0] < 1 << 24 < stamps[-1]
+    steps = np.diff(stamps)
+    assert np.all((steps >= 20) & (steps <= 30))  # one 25 ms scan period each, no 2^24 jump
 
 
 def test_read_before_start_and_no_device():
