@@ -147,8 +147,8 @@ def parse_info(body: tuple[bytes, ...]) -> dict[str, str]:
     """``KEY:value;sum`` lines of a VV/PP/II reply as a dict (checksum covers ``KEY:value``)."""
     info: dict[str, str] = {}
     for line in body:
-        sep = line.rfind(b";")
-        if sep < 1 or sep != len(line) - 2:
+        sep = len(line) - 2  # the checksum character itself may be ';' (0x3B)
+        if sep < 1 or line[sep : sep + 1] != b";":
             raise HardwareError(f"SCIP: parameter line {line!r} is not KEY:value;sum")
         content = line[:sep]
         if checksum(content) != line[-1]:

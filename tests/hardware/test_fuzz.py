@@ -8,11 +8,12 @@ import struct
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from corobot_env.hardware import sirf
 from corobot_env.hardware.calibration import RobotConfig
+from corobot_env.hardware.emulators.nmea_device import gga_rmc
 from corobot_env.hardware.encoders import EncoderCalibration, EncoderCounts, EncoderOdometer
 from corobot_env.hardware.errors import HardwareError
 from corobot_env.hardware.mip_codec import (
@@ -34,12 +35,15 @@ from corobot_env.hardware.nmea_device import Bu353
 from corobot_env.hardware.scip import Utm30lx
 from corobot_env.hardware.scip_codec import (
     ScanRequest,
+    data_lines,
     decode_scan,
     decode_values,
     encode_values,
+    info_lines,
     parse_info,
     parse_reply,
     parse_scan_request,
+    with_checksum,
 )
 from corobot_env.hardware.serial_link import LineBuffer
 
@@ -95,6 +99,57 @@ def test_scip_scan_decode(start, end, cluster, body):
         assert np.all(values >= 0)
 
 
+info_keys = st.text(alphabet="ABCDEFGHIJKLMNOPQRSTUVWXYZ", min_size=4, max_size=4)
+info_values = st.text(alphabet=st.characters(min_codepoint=0x20, max_codepoint=0x7E), max_size=40)
+
+
+@given(st.dictionaries(info_keys, info_values, max_size=8))
+def test_scip_info_round_trip(pairs):
+    # every checksum character, ';' included, must come back as the KEY:value it closes
+    body = tuple(info_lines(pairs))
+    reply = parse_reply((b"PP", b"00P", *body))
+    assert reply.status == "00" and parse_info(reply.body) == pairs
+
+
+requests = st.builds(
+    lambda kind, a, b, cluster: ScanRequest(kind, min(a, b), max(a, b), cluster),
+    st.sampled_from([b"MD", b"MS", b"GD", b"GS"]),
+    st.integers(0, 1080),
+    st.integers(0, 1080),
+    st.integers(0, 99),
+)
+
+
+@given(requests, st.integers(0, (1 << 24) - 1), st.data())
+def test_scip_scan_decode_round_trip(request, stamp, data):
+    top = (1 << (6 * request.n_chars)) - 1
+    values = data.draw(
+        st.lists(st.integers(0, top), min_size=request.n_values, max_size=request.n_values)
+    )
+    body = (
+        with_checksum(encode_values([stamp], 4)),
+        *data_lines(encode_values(values, request.n_chars)),
+    )
+    t_ms, decoded = decode_scan(request, body)
+    assert t_ms == stamp and decoded.tolist() == values
+
+
+@given(
+    st.integers(0, (1 << 24) - 1), st.lists(st.integers(0, 70_000), min_size=1081, max_size=1081)
+)
+def test_scip_driver_decodes_a_whole_scan_to_its_ranges(stamp, mm):
+    lidar = Utm30lx("loop://")
+    lidar._stream = ScanRequest(b"MD", 0, 1080, 1)
+    mm = np.minimum(mm, (1 << 18) - 1)
+    body = [with_checksum(encode_values([stamp], 4)), *data_lines(encode_values(mm, 3))]
+    scan = lidar._data_block([b"MD0000108001000", b"99b", *body])
+    assert scan is not None and scan.device_ms == stamp and scan.raw.tolist() == mm.tolist()
+    valid = (mm >= 20) & (mm < round(lidar.parameters.range_max_m * 1000))
+    assert scan.valid.tolist() == valid.tolist()
+    np.testing.assert_array_equal(scan.ranges_m[valid], mm[valid] / 1000.0)
+    assert np.all(scan.ranges_m[~valid] == lidar.parameters.range_max_m)
+
+
 @given(st.lists(st.one_of(st.binary(max_size=70), scip_chars), max_size=6))
 def test_scip_driver_data_blocks(block):
     lidar = Utm30lx("loop://")
@@ -121,6 +176,27 @@ def test_mip_parser_never_raises(chunks):
         for fields in parser.feed(b"\x75\x65" + chunk if chunk[:1] == b"\x00" else chunk):
             for field in fields:
                 only_hardware_errors(decode_field, field, 0)
+
+
+packets = st.lists(
+    st.tuples(
+        st.integers(0, 255),
+        st.lists(st.tuples(st.integers(0, 255), st.binary(max_size=20)), max_size=4),
+    ),
+    min_size=1,
+    max_size=5,
+)
+
+
+@given(packets, st.binary(max_size=30).map(lambda b: b.replace(b"\x75", b"")), st.data())
+def test_mip_parser_returns_every_packet_of_a_chunked_stream(sent, garbage, data):
+    stream = garbage + b"".join(build_packet(d, fields) for d, fields in sent)
+    cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=6)))
+    parser, got = MipParser(), []
+    for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True):
+        got += parser.feed(stream[a:b])
+    want = [[MipField(d, desc, payload) for desc, payload in fields] for d, fields in sent]
+    assert got == want and parser.packets == len(sent) and parser.garbage_bytes == len(garbage)
 
 
 @given(st.binary(max_size=80))
@@ -186,6 +262,25 @@ def test_nmea_lines(kind, fields):
     for line in (f"${body}*{check:02X}".encode(), f"${body}".encode()):
         fix = only_hardware_errors(gps.parse_line, line, 0)
         assert fix is None or (-90 <= fix.lat_deg <= 90 and (fix.lat_deg, fix.lon_deg) != (0, 0))
+
+
+@given(
+    st.floats(-89.9, 89.9),
+    st.floats(-179.9, 179.9),
+    st.floats(-400.0, 9000.0),
+    st.floats(0.0, 86_399.0),
+)
+def test_nmea_fix_decodes_to_the_position_sent(lat, lon, height, t_s):
+    assume(abs(lat) >= 1e-5 or abs(lon) >= 1e-5)  # 0°/0° is the receivers' no-fix placeholder
+    gps = Bu353("loop://")
+    gga = gga_rmc(t_s, (lat, lon, height)).split(b"\r\n")[0]
+    fix = gps.parse_line(gga, 5)
+    assert fix is not None and fix.t_ns == 5 and fix.hdop == 1.1 and fix.num_sats == 8
+    assert abs(fix.utc_tod_ns / 1e9 - t_s) <= 0.0005 + 1e-9  # hhmmss.sss
+    assert abs(fix.alt_m - (height + 23.7)) <= 0.05 + 1e-9  # MSL to 0.1 m + the geoid 23.7 m
+    # ddmm.mmmm: 1e-4 arc-minute, under 0.2 m of latitude
+    assert abs(fix.lat_deg - lat) <= 1e-4 / 60 * 0.51 + 1e-12
+    assert abs(fix.lon_deg - lon) <= 1e-4 / 60 * 0.51 + 1e-12
 
 
 @given(st.binary(max_size=120))
