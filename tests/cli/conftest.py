@@ -1,0 +1,8 @@
+"""CLI tests: make the terrain tests' scene helpers importable (tests/ has no packages)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "terrain"))
