@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import time
 from collections.abc import Sequence
 from contextlib import ExitStack
 from typing import Any, Protocol
@@ -264,6 +265,35 @@ class CorobotHardware:
         if odo is not None:
             self._dead_reckon(odo.dt_s, wl, wr, counts.t_ns)
         return self._observation(counts.t_ns)
+
+    def behind(self) -> list[str]:
+        """Threaded streams (not the encoders) older than half their max age, or without data.
+
+        Ages are taken by the clock now.
+        """
+        now = self.clock.now_ns()
+        last = self.freshness.last_ns
+        return [
+            stream
+            for stream, max_ns in self.freshness.max_age_ns.items()
+            if stream != "encoders" and (stream not in last or now - last[stream] > max_ns // 2)
+        ]
+
+    def catch_up(self, real_timeout_s: float) -> list[str]:
+        """Take records until no stream is :meth:`behind`; the streams still behind after that.
+
+        Waits at most ``real_timeout_s`` real seconds.
+        For emulation at a speed-up, called with the clock held: the emulated devices then
+        deliver what is due at the held time, so a host too loaded to keep their pace slows
+        the run in real time instead of starving the policy of data in clock time.
+        """
+        deadline = time.monotonic() + real_timeout_s
+        while True:
+            self._collect()
+            late = self.behind()
+            if not late or time.monotonic() >= deadline:
+                return late
+            time.sleep(0.001)
 
     def apply(self, action: npt.ArrayLike) -> CommandResult:
         """Send the env's action: float32 (2,) in [-1, 1] → wheel speeds → :class:`SafeMotors`.

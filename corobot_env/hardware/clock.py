@@ -87,9 +87,11 @@ class ScaledClock:
     """Monotonic time running ``speed`` times faster than real time (emulation only).
 
     ``now_ns`` starts at the host's monotonic time; ``sleep(s)`` sleeps ``s / speed`` real
-    seconds. Every device, emulator and the loop must share it. With ``pause_for_policy``
-    the loop stops the clock while the policy computes (:meth:`hold`), as the env does: at a
-    speed-up the policy's real computing time would otherwise count ``speed`` times over.
+    seconds. Every device, emulator and the loop must share it. With ``pause_for_policy`` the
+    clock can be stopped (:meth:`hold`, nestable) and, while held, let run to a given time and
+    no further (:meth:`run_until`): the control loop holds it for a whole run and lets it run
+    one control period at a time, so the clock advances by exactly the period however long the
+    host takes for the loop's own work (the env's stepping, at a speed-up).
 
     Args:
         speed: clock seconds per real second (> 0).
@@ -102,8 +104,10 @@ class ScaledClock:
         self.speed = float(speed)
         self.pause_for_policy = speed != 1.0 if pause_for_policy is None else pause_for_policy
         m0 = time.monotonic_ns()
-        self._state: tuple[int, int, int | None] = (m0, m0, None)  # base, m0, frozen at
+        # clock = min(base + (monotonic - m0) * speed, cap); cap None while running freely
+        self._state: tuple[int, int, int | None] = (m0, m0, None)
         self._last = m0
+        self._holds = 0
         self._lock = threading.Lock()
 
     def now_ns(self) -> int:
@@ -113,12 +117,16 @@ class ScaledClock:
         raced with (``SafeMotors`` and the drivers assume a monotonic clock).
         """
         with self._lock:
-            base, m0, frozen = self._state
-            if frozen is not None:
-                return frozen
-            t = max(base + round((time.monotonic_ns() - m0) * self.speed), self._last)
-            self._last = t
-            return t
+            return self._now_locked()
+
+    def _now_locked(self) -> int:
+        base, m0, cap = self._state
+        t = base + round((time.monotonic_ns() - m0) * self.speed)
+        if cap is not None:
+            t = min(t, cap)
+        t = max(t, self._last)
+        self._last = t
+        return t
 
     def sleep(self, seconds: float) -> None:
         """Wait ``seconds`` of clock time (``seconds / speed`` real)."""
@@ -127,19 +135,41 @@ class ScaledClock:
 
     @contextlib.contextmanager
     def hold(self) -> Iterator[None]:
-        """Stop the clock for the block (if ``pause_for_policy``); it resumes where it stood."""
+        """Stop the clock for the block (if ``pause_for_policy``).
+
+        Holds nest: the clock resumes where it stood when the outermost one ends.
+        """
         if not self.pause_for_policy:
             yield
             return
-        frozen = self.now_ns()
         with self._lock:
-            frozen = max(frozen, self._last)
-            self._state = (frozen, 0, frozen)
+            t = self._now_locked()
+            self._holds += 1
+            self._state = (t, time.monotonic_ns(), t)
         try:
             yield
         finally:
             with self._lock:
-                self._state = (frozen, time.monotonic_ns(), None)
+                self._holds -= 1
+                if self._holds == 0:
+                    t = self._now_locked()
+                    self._state = (t, time.monotonic_ns(), None)
+
+    def run_until(self, t_ns: int) -> None:
+        """Inside :meth:`hold`: let the clock run at its speed up to ``t_ns`` and stand there.
+
+        Returns once the clock reads ``t_ns`` (at once if it is there already).
+        """
+        with self._lock:
+            if self._holds == 0:
+                raise HardwareError("ScaledClock.run_until needs the clock held")
+            now = self._now_locked()
+            if t_ns <= now:
+                return
+            self._state = (now, time.monotonic_ns(), int(t_ns))
+        time.sleep((t_ns - now) / NS_PER_S / self.speed)
+        while self.now_ns() < t_ns:
+            time.sleep(0.0005)
 
 
 def real_seconds(clock: Clock, seconds: float) -> float:

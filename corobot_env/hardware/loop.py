@@ -16,7 +16,10 @@ answering leaves the motors at zero ``watchdog_s`` (0.5 s) after its last action
 Time comes from one injected clock: the host's monotonic clock on the robot, a
 :class:`~corobot_env.hardware.clock.ManualClock` in tests (then ``sleep`` advances it, so a run
 is exact and instant), or a :class:`~corobot_env.hardware.clock.ScaledClock` that runs emulated
-time faster than real time.
+time faster than real time. At a speed-up the clock stands still while the policy computes
+and, before each observation, while the emulated devices deliver what is due by then
+(:meth:`ControlLoop._catch_up`): a loaded host then slows the run in real time instead of
+handing the policy stale data in clock time.
 """
 
 from __future__ import annotations
@@ -242,6 +245,9 @@ class ControlLoop:
         on_step: ``callback(step, obs, info, result)`` after every period (progress, tests).
     """
 
+    #: Real seconds a period may wait, clock held, for emulated devices to catch up.
+    catch_up_s = 0.5
+
     def __init__(
         self,
         hardware: Any,
@@ -272,6 +278,8 @@ class ControlLoop:
         self._wake: tuple[int, int] | None = None
         self._prev_wakeup_fd = -1
         self._watcher: threading.Thread | None = None
+        self._paced = bool(getattr(self.clock, "pause_for_policy", False))
+        self._gave_up = False
 
     def run(self, context: PolicyContext | None = None, seed: int | None = None) -> LoopResult:
         """Reset, drive until an end condition, stop; see the module docstring."""
@@ -303,7 +311,26 @@ class ControlLoop:
     # -- the loop -------------------------------------------------------------------------
     def _drive(self, result: LoopResult, context: PolicyContext | None, seed: int | None) -> None:
         obs, info = self.hw.reset()
+        self._gave_up = False
         result.final_obs, result.final_info = obs, info
+        with self._paced_run():
+            self._periods(result, obs, context, seed)
+
+    def _paced_run(self) -> Any:
+        """At a speed-up, hold the clock for the whole run.
+
+        :meth:`_wait` then lets it run one period at a time
+        (:meth:`~corobot_env.hardware.clock.ScaledClock.run_until`).
+        """
+        return self._thinking() if self._paced else contextlib.nullcontext()
+
+    def _periods(
+        self,
+        result: LoopResult,
+        obs: dict[str, Any],
+        context: PolicyContext | None,
+        seed: int | None,
+    ) -> None:
         with self._thinking():
             self.policy.reset(seed, context=context or self.hw.policy_context())
         t0 = next_tick = self.clock.now_ns()
@@ -326,6 +353,7 @@ class ControlLoop:
                 stale_since = self._check_stale(command, stale_since, result)
                 next_tick += self.period_ns
                 next_tick = self._wait(next_tick, result)
+                self._catch_up()
                 obs, info = self.hw.observe()
                 result.steps += 1
                 result.time_s = (self.clock.now_ns() - t0) / NS_PER_S
@@ -334,6 +362,22 @@ class ControlLoop:
                     self.on_step(result.steps, obs, info, command)
         finally:
             self._stop_ticker(ticker)
+
+    def _catch_up(self) -> None:
+        """At a speed-up, hold the clock until the emulated devices have delivered what is due.
+
+        Only with a clock that stops for the policy (``pause_for_policy``: a
+        :class:`~corobot_env.hardware.clock.ScaledClock` above 1×). A stream still behind after
+        :attr:`catch_up_s` real seconds (a frozen or lost device) is left to the staleness
+        rules, and no period waits again until every stream has caught up.
+        """
+        if not (self._paced and hasattr(self.hw, "catch_up")):
+            return
+        if self._gave_up:
+            self._gave_up = bool(self.hw.behind())
+            return
+        with self._thinking():
+            self._gave_up = bool(self.hw.catch_up(self.catch_up_s))
 
     def _thinking(self) -> Any:
         """The clock's ``hold()`` (a simulated clock may stop while the policy computes)."""
@@ -366,6 +410,10 @@ class ControlLoop:
         return since
 
     def _wait(self, next_tick: int, result: LoopResult) -> int:
+        run_until = getattr(self.clock, "run_until", None)
+        if self._paced and callable(run_until):
+            run_until(next_tick)  # the clock stood still since the last tick: never late
+            return next_tick
         now = self.clock.now_ns()
         if now >= next_tick:  # overran: skip to the next tick in the future
             result.overruns += 1

@@ -173,6 +173,53 @@ def test_stale_data_stops_the_robot_and_then_ends_the_run_with_a_clear_message()
     assert result.statuses["stale"] == 31 and result.stale_s == pytest.approx(3.0)
 
 
+class PacedManualClock(ManualClock):
+    """A ManualClock that stops for the policy, as a ScaledClock above 1× does."""
+
+    pause_for_policy = True
+
+    def __init__(self, start_s=0.0):
+        super().__init__(start_s=start_s)
+        self.holds = 0
+
+    @contextlib.contextmanager
+    def hold(self):
+        self.holds += 1
+        yield
+
+
+class Lagging:
+    """A source whose reader falls behind: what is due comes out only at every 4th drain."""
+
+    def __init__(self, source):
+        self.source, self.calls = source, 0
+
+    def __enter__(self):
+        self.source.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.source.__exit__(*exc)
+
+    def drain(self):
+        self.calls += 1
+        return self.source.drain() if self.calls % 4 == 0 else []
+
+
+@pytest.mark.parametrize("paced", [True, False])
+def test_at_a_speed_up_the_loop_waits_for_lagging_devices_with_the_clock_held(paced):
+    clock = PacedManualClock(start_s=1.0) if paced else ManualClock(start_s=1.0)
+    hw, body = fake_hardware(clock, goal=(50.0, 0.0), handle_sigint=False)
+    hw.sources = [Lagging(s) for s in hw.sources]
+    result = ControlLoop(hw, Scripted(speed=0.3), max_time_s=3.0, resend_thread=False).run()
+    assert result.reason == "max-time" and result.steps >= 29
+    if paced:  # each period waited (clock held) for its data: never stale, always moving
+        assert "stale" not in result.statuses and clock.holds > result.steps
+        assert body.pose[0] == pytest.approx(0.3, abs=0.02)  # 0.1 m/s for 3 s
+    else:  # on the robot's own clock a late reader is stale data: the motors stop
+        assert result.statuses["stale"] > 0 and body.pose[0] < 0.27
+
+
 def test_the_run_ends_at_the_goal_by_the_fused_position():
     clock = ManualClock(start_s=1.0)
     hw, body = fake_hardware(clock, goal=(1.0, 0.0), handle_sigint=False)
@@ -209,6 +256,23 @@ def test_scaled_clock_is_monotonic_and_stands_still_while_held():
     clock.sleep(0.2)  # 0.05 s real
     assert clock.now_ns() - t0 >= 0.2 * NS
     assert not ScaledClock(1.0).pause_for_policy and ScaledClock(3.0).pause_for_policy
+
+
+def test_scaled_clock_holds_nest_and_run_until_stops_at_the_target():
+    clock = ScaledClock(10.0)
+    with clock.hold():
+        t0 = clock.now_ns()
+        with clock.hold():
+            time.sleep(0.01)
+        time.sleep(0.01)  # the inner hold's end does not restart the clock
+        assert clock.now_ns() == t0
+        clock.run_until(t0 + NS // 10)  # 0.1 s of clock = 10 ms real
+        time.sleep(0.02)  # it stands at the target, however late the caller comes back
+        assert clock.now_ns() == t0 + NS // 10
+    time.sleep(0.01)
+    assert clock.now_ns() > t0 + NS // 10  # running again after the outermost hold
+    with pytest.raises(HardwareError, match="needs the clock held"):
+        clock.run_until(clock.now_ns() + NS)
 
 
 def test_a_frozen_lidar_stops_the_emulated_robot_with_a_clear_message():
@@ -364,7 +428,12 @@ def test_deploy_drives_the_emulated_corobot_to_its_goal_in_the_campus(tmp_path):
     goal = next(s.goal for s in load_suite(suite_name).scenarios if s.id == scenario_id)
     assert summary["world"] == "freiburg-campus"
     assert summary["goal_ne"] == pytest.approx(list(goal[:2]))
-    assert summary["truth_distance_m"] <= 0.45 and summary["bag_messages"]["/scan"] > 500
+    assert summary["truth_distance_m"] <= 0.45
+    # the bag holds every scan the driver delivered and one pose and action per period (how
+    # many scans the emulator's thread produces at 3× depends on the host's load)
+    bag, steps = summary["bag_messages"], summary["steps"]
+    assert bag["/scan"] == summary["stats"]["scans"] >= steps // 4 > 0
+    assert bag["/policy/action"] == steps and bag["/fused/pose"] == steps + 1
 
 
 @pytest.mark.slow

@@ -134,12 +134,13 @@ def test_scip_scan_decode_round_trip(request, stamp, data):
     assert t_ms == stamp and decoded.tolist() == values
 
 
-@given(
-    st.integers(0, (1 << 24) - 1), st.lists(st.integers(0, 70_000), min_size=1081, max_size=1081)
-)
-def test_scip_driver_decodes_a_whole_scan_to_its_ranges(stamp, mm):
+@given(st.integers(0, (1 << 24) - 1), st.integers(0, 2**32 - 1))
+def test_scip_driver_decodes_a_whole_scan_to_its_ranges(stamp, seed):
     lidar = Utm30lx("loop://")
     lidar._stream = ScanRequest(b"MD", 0, 1080, 1)
+    rng = np.random.default_rng(seed)  # error codes, valid ranges and beyond DMAX, mixed
+    mm = rng.choice([0, 1, 19, 20, 21, 59_999, 60_000, 65_533], 1081)
+    mm = np.where(rng.random(1081) < 0.5, rng.integers(0, 70_000, 1081), mm)
     mm = np.minimum(mm, (1 << 18) - 1)
     body = [with_checksum(encode_values([stamp], 4)), *data_lines(encode_values(mm, 3))]
     scan = lidar._data_block([b"MD0000108001000", b"99b", *body])
