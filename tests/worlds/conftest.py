@@ -1,4 +1,4 @@
-"""Worlds tests share one temporary cache per session (unless CI already points it elsewhere)."""
+"""Worlds tests share the session's built worlds (cache: `world_cache` in tests/conftest.py)."""
 
 from __future__ import annotations
 
