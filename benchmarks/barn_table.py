@@ -38,7 +38,7 @@ PUBLISHED = (
         None,
         "—",
         0.2339,
-        "issue 17 (Xiao et al., IEEE RA-M 2022, DOI 10.1109/MRA.2022.3213466)",
+        "Xiao et al., IEEE RA-M 2022, DOI 10.1109/MRA.2022.3213466",
     ),
 )
 

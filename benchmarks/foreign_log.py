@@ -13,7 +13,7 @@ commands see it as any user's log would be seen. Then, as a user would type them
     corobot worlds suites --world lab-N.cloud.npz --out suites
     corobot bench --suite suites/lab-N-easy.json --policies rhc --seeds 1 --split all
 
-and prints, per log, the figures issue 13 asks of such a log: the share of its FLASER scans
+and prints, per log, the figures that say whether such a log works: the share of its FLASER scans
 kept (goal ≥ 95 %), the cloud's points at its no-return code (goal < 0.1 %; the code is
 recomputed here from the raw lines as the mode of the per-scan maxima, independently of the
 reader), the suites written (train + test, easy and hard), and each policy's success on the
