@@ -349,7 +349,9 @@ def test_deploy_drives_the_emulated_corobot_to_its_goal_and_records_it(small_run
         "/policy/action",
     ):
         assert bag[topic] > 0, topic
-    assert bag["/scan"] > 20 * summary["time_s"]  # a 40 Hz sensor, some scans lost to load
+    # a 40 Hz sensor: the emulator sends the scans it was late for and the paced clock never
+    # runs ahead of it, so only the scans still in flight when the run ends are missing
+    assert bag["/scan"] >= 35 * summary["time_s"]
     assert "result   goal: at the goal" in text and "next     corobot fuse" in text
     assert (out / "rig.toml").is_file() and (out / "bag" / "metadata.yaml").is_file()
 
@@ -429,10 +431,10 @@ def test_deploy_drives_the_emulated_corobot_to_its_goal_in_the_campus(tmp_path):
     assert summary["world"] == "freiburg-campus"
     assert summary["goal_ne"] == pytest.approx(list(goal[:2]))
     assert summary["truth_distance_m"] <= 0.45
-    # the bag holds every scan the driver delivered and one pose and action per period (how
-    # many scans the emulator's thread produces at 3× depends on the host's load)
+    # the bag holds every scan the driver delivered (40 Hz, as above) and one pose and action
+    # per period
     bag, steps = summary["bag_messages"], summary["steps"]
-    assert bag["/scan"] == summary["stats"]["scans"] >= steps // 4 > 0
+    assert bag["/scan"] == summary["stats"]["scans"] >= 35 * summary["time_s"]
     assert bag["/policy/action"] == steps and bag["/fused/pose"] == steps + 1
 
 

@@ -29,6 +29,9 @@ from corobot_env.hardware.scip_codec import (
 
 RangeFunction = Callable[[float], np.ndarray]
 
+#: Seconds of missed scans a late poll still receives (older ones are skipped).
+MAX_BACKLOG_S = 0.5
+
 VERSION = {
     "VEND": "Hokuyo Automatic Co.,Ltd.",
     "PROD": "SOKUIKI Sensor TOP-URG UTM-30LX",
@@ -110,17 +113,23 @@ class ScipDevice:
         return bytes(out)
 
     def poll(self, now_s: float) -> bytes:
-        """The scan block due by ``now_s``, if streaming."""
-        if self._stream is None or now_s < self._next_scan_s:
-            return b""
-        period = self.p.scan_period_s * (self._stream.interval + 1)
-        self._next_scan_s = max(self._next_scan_s + period, now_s)
-        if self._stream.count:
-            self._remaining -= 1
-        block = self._scan_block(self._stream, now_s, remaining=self._remaining)
-        if self._stream.count and self._remaining <= 0:
-            self._stream = None
-        return block
+        """Every scan block due by ``now_s``, if streaming, each stamped at its own due time.
+
+        A late poll gets the scans it missed, as a host reading a real UTM-30LX late finds
+        them in its buffer; at most :data:`MAX_BACKLOG_S` of them, beyond which the stream
+        resumes at ``now_s`` (an overflowed buffer).
+        """
+        out = b""
+        while self._stream is not None and now_s >= self._next_scan_s:
+            period = self.p.scan_period_s * (self._stream.interval + 1)
+            due = self._next_scan_s if now_s - self._next_scan_s <= MAX_BACKLOG_S else now_s
+            self._next_scan_s = due + period
+            if self._stream.count:
+                self._remaining -= 1
+            out += self._scan_block(self._stream, due, remaining=self._remaining)
+            if self._stream.count and self._remaining <= 0:
+                self._stream = None
+        return out
 
     def wants_disconnect(self) -> bool:
         """True once, after ``faults.disconnect_after`` scans."""
