@@ -40,6 +40,9 @@ from corobot_env.baselines.rhc_tree import (
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
+#: Spacing of the candidate goals around an unreachable B (``RHCParams.goal_search_m``), m.
+_GOAL_LATTICE_M = 0.02
+
 
 class PlanStatus(str, Enum):
     """What a replan produced."""
@@ -76,6 +79,9 @@ class Plan:
         start_clearance_m: map distance at P0, m.
         margin_m: the clearance required of every planned point, m.
         fallback_tries: consecutive failed replans so far (0 after a success).
+        goal: (3,) the point planned to, NED m: B, or with the thesis's cost and B failing
+            the point check on the map, the nearest point within ``goal_search_m`` that
+            passes it (:meth:`RHCPlanner.plan`).
     """
 
     status: PlanStatus
@@ -91,6 +97,7 @@ class Plan:
     start_clearance_m: float
     margin_m: float
     fallback_tries: int
+    goal: FloatArray
 
     @property
     def executed(self) -> FloatArray:
@@ -147,6 +154,12 @@ class RHCPlanner:
     ) -> Plan:
         """Plan from ``position`` (3,) NED m and heading (rad, clockwise from North) to ``goal``.
 
+        With the thesis's cost (no ``cost_to_go``) and B failing the point check on the map
+        (inside the margin, or never observed with ``unknown_blocked``), the plan aims at the
+        nearest lattice point within ``goal_search_m`` of B that passes it (``Plan.goal``):
+        B is then unreachable on this map, and the tree's leaves, ranked by the distance to B,
+        would circle it for ever.
+
         Args:
             clearance_map: the map to check against (prior or online); for a planar tree,
                 its ``*_2d`` queries when it has them (:func:`~.maps.planar_view`).
@@ -168,7 +181,10 @@ class RHCPlanner:
         if p.planar:  # a ground vehicle: the map's fast N-E queries when it has them
             clearance_map = planar_view(clearance_map)
         d0 = float(np.asarray(clearance_map.distance(p0[None, :]))[0])
+        if cost_to_go is None and p.goal_search_m > 0.0:
+            goal3 = self._reachable_goal(clearance_map, goal3, margin)
         info: dict[str, Any] = {"start_clearance_m": d0, "margin_m": margin, "t0": t0}
+        info["goal"] = goal3
         # A start closer than margin + h/2 cannot pass the sampled check of its own first
         # segment: escape then only asks the first segment to stay within h of d0.
         band = margin + 0.5 * p.densify_step_m
@@ -227,6 +243,27 @@ class RHCPlanner:
         need[0] = min(margin, first)
         a = np.concatenate([p0[None, :], pts[:-1]])
         return bool(self._clear(clearance_map, a, pts, need, p0).all())
+
+    def _reachable_goal(self, cmap: ClearanceMap, goal: FloatArray, margin: float) -> FloatArray:
+        """``goal``, or the nearest point within ``goal_search_m`` that a plan can end at.
+
+        A plan can end at a point that passes the node check and whose densified last sample
+        (need + h/2) clears the margin too. Candidates: a horizontal lattice ``_GOAL_LATTICE_M``
+        apart around B, nearest first; B itself when none passes.
+        """
+        p = self.params
+        need = margin + 0.5 * p.densify_step_m
+        if self._nodes_ok(cmap, goal[None, :], need)[0]:
+            return goal
+        k = int(np.floor(p.goal_search_m / _GOAL_LATTICE_M))
+        g = np.arange(-k, k + 1) * _GOAL_LATTICE_M
+        dn, de = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+        r = np.hypot(dn, de)
+        inside = (r <= p.goal_search_m) & (r > 0.0)
+        order = np.argsort(r[inside], kind="stable")
+        cand = goal + np.column_stack([dn, de, np.zeros_like(dn)])[inside][order]
+        ok = self._nodes_ok(cmap, cand, need)
+        return cand[int(np.argmax(ok))] if ok.any() else goal
 
     # ---------------------------------------------------------------- search
     def _search(
@@ -414,6 +451,7 @@ class RHCPlanner:
             start_clearance_m=float(info["start_clearance_m"]),
             margin_m=float(info["margin_m"]),
             fallback_tries=self._tries,
+            goal=np.asarray(info["goal"], dtype=np.float64),
         )
 
 

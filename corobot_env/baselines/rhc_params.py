@@ -78,6 +78,11 @@ class RHCParams:
     fallback_turn_deg: float = 45.0  # turn-to-look: headings tried in steps of this, deg
     max_fallback_tries: int = 20  # consecutive failed plans (stay) before status STUCK
     escape: bool = True  # inside the margin: allow a first segment that gets no closer
+    # thesis cost only: when B fails the point check on the map (inside the margin, or never
+    # observed with unknown_blocked), aim at the nearest point within this distance of B that
+    # passes it (0: B as given). An online map carries the start estimate's frame error
+    # (0.2–0.35 m at B on thesis-A-B), which can move an obstacle next to B into its margin.
+    goal_search_m: float = 0.5
 
     def __post_init__(self) -> None:
         for check in (_check_counts, _check_lengths, _check_angles, _check_weights):
@@ -174,7 +179,8 @@ def _check_lengths(p: RHCParams) -> str:
     for name in ("step_m", "densify_step_m", "goal_tolerance_m"):
         if problem := _positive(p, name):
             return problem
-    for name in ("safety_margin_m", "footprint_radius_m", "k_sigma", "clearance_soft_m"):
+    nonneg = ("safety_margin_m", "footprint_radius_m", "k_sigma", "clearance_soft_m")
+    for name in (*nonneg, "goal_search_m"):
         if problem := _positive(p, name, allow_zero=True):
             return problem
     if p.densify_step_m > p.step_m:

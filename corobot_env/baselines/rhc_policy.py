@@ -187,6 +187,7 @@ class RHCPolicy:
         self._look_sign = 1.0
         self._since_plan_s = 0.0
         self.at_goal = False
+        self._target: npt.NDArray[np.float64] | None = None  # the last plan's goal
 
     def act(self, observation: Observation) -> npt.NDArray[np.float32]:
         """One control period: observation → float32 (2,) (left, right) / v_max in [−1, 1]."""
@@ -197,7 +198,7 @@ class RHCPolicy:
         goal = self._goal(observation)
         self._since_plan_s += self.context.control_period_s
         tol = self.planner.params.goal_tolerance_m
-        if float(np.hypot(*(goal[:2] - pos[:2]))) <= tol:
+        if float(np.hypot(*(self._stop_point(goal)[:2] - pos[:2]))) <= tol:
             self.at_goal = True
             return np.zeros(2, dtype=np.float32)
         self.at_goal = False
@@ -268,6 +269,17 @@ class RHCPolicy:
         if mode == "due":
             return loc.last_due
         return loc.last_due and loc.failed_run >= self.settings.max_failed
+
+    def _stop_point(self, goal: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """The point the robot stops at (NED m): the last plan's goal, else B.
+
+        The plan's goal is B, or the nearest reachable point to a B the map puts inside the
+        margin (:meth:`RHCPlanner.plan`); it counts while within ``goal_search_m`` of B.
+        """
+        t = self._target
+        if t is None or np.hypot(*(t[:2] - goal[:2])) > self.planner.params.goal_search_m:
+            return goal
+        return t
 
     def _pose(self, observation: Observation) -> tuple[npt.NDArray[np.float64], float]:
         missing = [k for k in _KEYS if k not in observation]
@@ -342,6 +354,7 @@ class RHCPolicy:
     def _record(self, plan: Any) -> None:
         """Keep ``plan`` as the last one and count it in the statistics."""
         self.last_plan, self._since_plan_s = plan, 0.0
+        self._target = getattr(plan, "goal", None)
         self.plans.append(plan)
         self.stats.replans += 1
         self.stats.plan_ms.append(plan.plan_ms)

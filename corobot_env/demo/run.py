@@ -294,6 +294,12 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _plan_goal(plan: Any) -> Any:
+    """N-E m the plan aimed at (``Plan.goal``: B, or the reachable point next to it)."""
+    goal = getattr(plan, "goal", None)
+    return np.full(2, np.nan) if goal is None else np.asarray(goal, dtype=np.float64)[:2]
+
+
 def _write_trace(trace: DemoTrace, path: Path) -> Path:
     """True and fused poses and every plan's polyline (NED m), for further analysis."""
     polylines = [p.polyline[:, :2] for p in trace.plans]
@@ -309,6 +315,7 @@ def _write_trace(trace: DemoTrace, path: Path) -> Path:
         plan_status=np.array([p.status.value for p in trace.plans], dtype="U8"),
         plan_n_points=counts,
         plan_polyline_ne=flat,
+        plan_goal_ne=np.array([_plan_goal(p) for p in trace.plans]).reshape(-1, 2),
         goal_ne=trace.goal,
     )
     return path

@@ -61,6 +61,7 @@ def summarize(
         "online_map_bytes": _map_bytes(policy) if result.map_access == "online" else None,
         "planner_pose_error_m_median": _rounded(_stat(list(used), 50.0)),
         "planner_pose_error_m_max": _rounded(float(used.max()) if used.size else math.nan),
+        "plan_goal_offset_m": _goal_offset(policy, trace),
         "plan_statuses": dict(sorted(stats.statuses.items())),
         "blocked_replans": int(stats.blocked_replans),
         "timeout_replans": int(stats.timeout_replans),
@@ -76,6 +77,15 @@ def summarize(
         "planner": _planner(params),
         "thesis_time_s": THESIS_TIME_S,
     }
+
+
+def _goal_offset(policy: Any, trace: DemoTrace) -> float:
+    """N-E m from B to the last plan's goal (0: it planned to B; NaN: no plan)."""
+    plan = getattr(policy, "last_plan", None)
+    goal = getattr(plan, "goal", None)
+    if goal is None:
+        return math.nan
+    return round(float(np.hypot(*(np.asarray(goal)[:2] - trace.goal[:2]))), 4)
 
 
 def _rounded(value: float) -> float:
@@ -103,6 +113,7 @@ def _planner(params: Any) -> dict[str, Any]:
         "footprint_radius_m": round(params.footprint_radius_m, 4),
         "margin_m": round(params.margin_m(), 4),
         "goal_tolerance_m": params.goal_tolerance_m,
+        "goal_search_m": params.goal_search_m,
         "unknown_blocked": bool(params.unknown_blocked),
     }
 

@@ -97,17 +97,10 @@ def test_the_thesis_loop_ends_near_b_mapping_online(
 
 
 # The thesis's own map online: the implicit terrain carved scan by scan, the planner kept to
-# observed free space. Seeds 6 and 7 were chosen before any terrain run of them was looked at
-# (held out from the table of seeds 0–5 in docs/demo.md); ~10–20 s each here.
-# Seed 7 is a known failure since the batched sensor kernel draws the noise in a new order
-# (same models): it times out 3.3 m short of B (docs/demo.md 5b); not counted as passing.
-_SEED_7_OPEN = pytest.mark.xfail(
-    reason="terrain-online thesis loop times out 3.3 m short of B on seed 7 (docs/demo.md 5b)",
-    strict=False,
-)
-
-
-@pytest.mark.parametrize("seed", [6, pytest.param(7, marks=_SEED_7_OPEN)])
+# observed free space. Every seed of the table in docs/demo.md 5b (6–11; seeds 6 and 7 were
+# chosen before any terrain run of them was looked at); ~10–20 s each here. The map carries the
+# start estimate's yaw error (≈ 0.25 m at B per degree), so this checks ending within 0.5 m.
+@pytest.mark.parametrize("seed", range(6, 12))
 def test_the_thesis_loop_ends_near_b_mapping_online_into_the_terrain(
     seed: int, campus: Any, returns: cKDTree
 ) -> None:

@@ -89,7 +89,7 @@ def test_every_plan_clears_the_raw_points(world, segment_check):
 def test_chosen_path_is_the_cheapest_that_passes(world):
     """Oracle: brute-force the same checks over all 343 paths, take the cheapest."""
     points, start, heading, goal = world
-    params = RHCParams(goal_tolerance_m=1e-3)
+    params = RHCParams(goal_tolerance_m=1e-3, goal_search_m=0.0)  # B as drawn (see below)
     planner = RHCPlanner(params)
     if np.linalg.norm((goal - start)[:2]) <= params.n_layers * params.step_m:
         goal = start + 10.0 * (goal - start) / max(np.linalg.norm(goal - start), 1e-9)
@@ -293,6 +293,43 @@ def test_goal_in_line_of_sight_goes_straight():
     assert plan.status is PlanStatus.GOAL and plan.n_execute == len(plan.points) == 3
     np.testing.assert_allclose(plan.points[-1], [1.5, 1.5, 0.0])
     assert RHCPlanner().plan(cmap, [0, 0, 0], 2.0, [0.1, 0.1]).status is PlanStatus.AT_GOAL
+
+
+def test_goal_inside_the_margin_is_replaced_by_the_nearest_reachable_point():
+    """B 0.3 m from a post (margin 0.409 m): the thesis-cost plan ends at the nearest lattice
+    point that clears margin + h/2, on the far side of B from the post; B when it is clear;
+    the guided cost (cost-to-go given) and goal_search_m=0 keep B."""
+    post = np.array([[3.3, 0.0, 0.0]])
+    cmap = PointClearanceMap(post)
+    params = RHCParams()
+    need = params.margin_m() + 0.5 * params.densify_step_m
+    plan = RHCPlanner(params).plan(cmap, [0, 0, 0], 0.0, [3.0, 0.0, 0.0])
+    assert plan.status is PlanStatus.GOAL
+    g = plan.goal
+    assert need <= np.hypot(*(g - post[0])[:2]) <= need + 0.02  # nearest: just clear
+    assert np.hypot(*(g[:2] - [3.0, 0.0])) <= need - 0.3 + 0.02 and g[0] < 3.0  # away from it
+    np.testing.assert_allclose(plan.points[-1], g)
+    off = RHCParams(goal_search_m=0.0)
+    assert RHCPlanner(off).plan(cmap, [0, 0, 0], 0.0, [3.0, 0, 0]).status is not PlanStatus.GOAL
+    np.testing.assert_allclose(
+        RHCPlanner(off).plan(cmap, [0, 0, 0], 0.0, [3.0, 0, 0]).goal, [3, 0, 0]
+    )
+    clear = RHCPlanner(params).plan(cmap, [0, 0, 0], 0.0, [2.0, 0.0, 0.0])
+    np.testing.assert_allclose(clear.goal, [2.0, 0.0, 0.0])
+    guided = RHCPlanner(params).plan(
+        cmap, [0, 0, 0], 0.0, [3.0, 0, 0], cost_to_go=lambda q: np.hypot(q[..., 0] - 3.0, q[..., 1])
+    )
+    np.testing.assert_allclose(guided.goal, [3.0, 0.0, 0.0])
+    walled = PointClearanceMap(
+        [
+            [3.0 + r * math.cos(a), r * math.sin(a), 0.0]
+            for r in (0.3, 0.6, 0.9)
+            for a in np.linspace(0, 2 * np.pi, 90)
+        ]
+    )
+    np.testing.assert_allclose(
+        RHCPlanner(params).plan(walled, [0, 0, 0], 0.0, [3, 0, 0]).goal, [3, 0, 0]
+    )  # nothing within 0.5 m clears: B as given
 
 
 def test_start_inside_margin_escapes_without_getting_closer():

@@ -120,6 +120,24 @@ def test_at_goal_stops():
     assert policy.act(obs_at((0, 0, 0), (0.1, 0.0))).tolist() == [0.0, 0.0] and policy.at_goal
 
 
+def test_stops_at_the_reachable_point_when_b_is_inside_the_margin():
+    """B 0.3 m from a post: the policy stops within goal_tolerance_m of the plan's goal (the
+    nearest reachable point), not only of B."""
+    post = np.array([[0.55, 0.0, 0.0]])
+    policy = RHCPolicy()
+    policy.reset(
+        context=PolicyContext(
+            map_access="prior", prior_map=PointClearanceMap(post), goal_ned=(0.25, 0.0, 0.0)
+        )
+    )
+    first = policy.act(obs_at((-1.0, 0, 0), (0.25, 0.0)))  # plans to the reachable point
+    assert policy.last_plan.status is PlanStatus.GOAL and not policy.at_goal and first.any()
+    g = policy.last_plan.goal
+    assert g[0] < 0.25 and np.hypot(*(g - post[0])[:2]) >= policy.planner.params.margin_m()
+    stop = policy.act(obs_at((g[0] - 0.1, g[1], 0), (0.25, 0.0)))
+    assert stop.tolist() == [0.0, 0.0] and policy.at_goal
+
+
 def test_context_overrides_vehicle_limits():
     ctx = PolicyContext(footprint_radius_m=0.4, v_max_mps=0.5, track_m=0.3)
     policy = RHCPolicy()

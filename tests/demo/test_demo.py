@@ -27,6 +27,7 @@ SUMMARY_KEYS = {
     "replan_ms_median",
     "replan_ms_p95",
     "map_insert_ms_median",
+    "plan_goal_offset_m",
 }
 FIGURES = ("closed_loop_panels.png", "closed_loop.png")
 
@@ -151,6 +152,7 @@ def test_the_demo_writes_the_summary_and_figures(small_run: tuple[int, Path]) ->
     assert summary["replans"] >= 1 and 0.0 < summary["replan_ms_median"] < 1000.0
     assert summary["replan_ms_p95"] >= summary["replan_ms_median"]
     assert summary["min_clearance_m"] > 0.0 and summary["path_length_m"] > 1.0
+    assert 0.0 <= summary["plan_goal_offset_m"] <= summary["planner"]["goal_search_m"] == 0.5
     assert summary["figures"] == list(FIGURES)
     for name in FIGURES:
         data = (out / name).read_bytes()
@@ -163,12 +165,16 @@ def test_the_trace_matches_the_summary(small_run: tuple[int, Path]) -> None:
     with np.load(out / "trace.npz") as z:
         true, fused = z["true_pose"], z["fused_pose"]
         steps, counts, status = z["plan_step"], z["plan_n_points"], z["plan_status"]
-        dt = float(z["dt_s"])
+        goals, dt = z["plan_goal_ne"], float(z["dt_s"])
     assert true.shape == (summary["steps"] + 1, 3) and fused.shape == (summary["steps"], 3)
     assert math.isclose(summary["time_s"], summary["steps"] * dt, abs_tol=1e-6)
     length = float(np.sum(np.hypot(*np.diff(true[:, :2], axis=0).T)))
     assert math.isclose(length, summary["path_length_m"], abs_tol=2e-3)
     assert len(steps) == len(counts) == len(status) == summary["replans"]
+    assert goals.shape == (summary["replans"], 2)
+    assert math.isclose(
+        float(np.hypot(*(goals[-1] - summary["goal"]))), summary["plan_goal_offset_m"], abs_tol=1e-4
+    )
     assert np.linalg.norm(true[-1, :2] - summary["goal"]) <= 0.3 + 1e-9  # success radius
 
 
