@@ -122,7 +122,8 @@ class RHCPolicy:
         params: planner settings (thesis defaults); the context's footprint replaces
             ``footprint_radius_m``.
         controller: PI settings; the context's speed/track/turn limits and period replace
-            the matching fields.
+            the matching fields, and ``final_radius_m`` is capped at the planner's
+            ``goal_tolerance_m``.
         settings: closed-loop settings.
         online_map_factory: builds the empty map for online mapping (default: a planar
             :class:`PointClearanceMap` with ``settings.voxel_m`` voxels); it must accept
@@ -171,6 +172,9 @@ class RHCPolicy:
             track_m=ctx.track_m,
             omega_max_rps=ctx.omega_max_rps,
             period_s=ctx.control_period_s,
+            # the controller never stops farther out than the policy's stop rule: with a
+            # larger final radius a goal tolerance below it would leave the robot parked there
+            final_radius_m=min(self._base_pi.final_radius_m, params.goal_tolerance_m),
         )
         self.controller = WaypointController(pi)
         self.map: ClearanceMap | Any = self._new_map(ctx)

@@ -138,6 +138,15 @@ def test_stops_at_the_reachable_point_when_b_is_inside_the_margin():
     assert stop.tolist() == [0.0, 0.0] and policy.at_goal
 
 
+def test_the_controller_stops_no_farther_out_than_the_goal_tolerance():
+    tight = RHCPolicy(RHCParams(goal_tolerance_m=0.05))
+    tight.reset()
+    assert tight.controller.params.final_radius_m == 0.05
+    loose = RHCPolicy(RHCParams(goal_tolerance_m=0.4))
+    loose.reset()
+    assert loose.controller.params.final_radius_m == 0.15  # PIParams' own, the smaller
+
+
 def test_context_overrides_vehicle_limits():
     ctx = PolicyContext(footprint_radius_m=0.4, v_max_mps=0.5, track_m=0.3)
     policy = RHCPolicy()
