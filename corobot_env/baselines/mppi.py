@@ -30,7 +30,6 @@ fallback when numba is absent (the tests compare both).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -324,26 +323,6 @@ def filled_ctg(ctg: CostToGo) -> F32:
     return np.asarray(np.where(finite, ctg.ctg_m, near + 10.0 * dist), dtype=np.float32)
 
 
-#: Settings per robot profile (``PolicyContext.robot``) that replace :class:`MPPIParams`'
-#: defaults for an episode. The Jackal (BARN, 2.0 m/s): aim for 1.5 m/s, roll out with its
-#: 7 m/s² wheel limit, noise scaled with the speed (0.15 m/s at 0.33 m/s → 0.6 m/s at 1.5),
-#: a 2.0 s horizon (up to 4 m ahead), fields over start and goal plus 4 m
-#: (BARN's field and the open ground round it; the box grows when they are cut off there),
-#: and its footprint rectangle as 3 discs
-#: (:func:`body_discs`) instead of the circumscribed disc, so the 0.8 m gaps of BARN's
-#: narrowest worlds are open to it.
-PROFILE_PARAMS: dict[str, dict[str, Any]] = {
-    "jackal": {
-        "v_ref_mps": 1.5,
-        "max_wheel_accel_mps2": 7.0,
-        "sigma_wheel_mps": 0.6,
-        "horizon": 40,
-        "footprint_discs": 3,
-        "field_box_m": 4.0,
-    },
-}
-
-
 def body_discs(context: PolicyContext, n: int) -> tuple[float, list[float]]:
     """The discs the rollouts check: (radius m, offsets along the body axis m, forward +).
 
@@ -379,17 +358,13 @@ class MPPIPolicy(ObstacleFieldPolicy):
     def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
         """Start an episode; ``seed`` (default ``params.seed``) seeds the noise.
 
-        Under a robot profile of :data:`PROFILE_PARAMS` its settings replace those of
-        ``params`` still at their defaults, for this episode.
+        The robot profile's ``tuning["mppi"]`` replaces the settings of ``params`` still
+        at their defaults, for this episode (:meth:`PolicyContext.tuned`).
         """
         self._start_episode(context)
         if not hasattr(self, "_base_params"):
             self._base_params = self.params
-        base = self._base_params
-        block = PROFILE_PARAMS.get(self.context.robot, {})
-        keep = {f.name: f.default for f in dataclasses.fields(MPPIParams)}
-        block = {k: v for k, v in block.items() if getattr(base, k) == keep[k]}
-        self.params = dataclasses.replace(base, **block)
+        self.params = self.context.tuned(self._base_params, "mppi")
         p = self.params
         self._discs = body_discs(self.context, p.footprint_discs)
         self.rng = np.random.default_rng(p.seed if seed is None else seed)

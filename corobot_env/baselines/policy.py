@@ -146,6 +146,28 @@ class PolicyContext:
         v = default_mps if self.cruise_speed_mps is None else self.cruise_speed_mps
         return min(v, self.v_max_mps)
 
+    def tuned(self, params: Any, policy: str) -> Any:
+        """``params`` with the robot profile's tuning for ``policy`` applied.
+
+        The profile's ``tuning[policy]`` (``corobot_env.envs.robots``) replaces the fields of
+        the params dataclass that are still at their class defaults (a caller's explicit
+        setting wins). The Corobot, or a robot without tuning for ``policy``: ``params``.
+        """
+        from corobot_env.envs.robots import ROBOTS
+
+        profile = ROBOTS.get(self.robot)
+        block = profile.tuning.get(policy, {}) if profile is not None else {}
+        if not block:
+            return params
+        defaults = {f.name: f.default for f in dataclasses.fields(params)}
+        unknown = sorted(set(block) - set(defaults))
+        if unknown:
+            raise BaselineError(
+                f"robot {self.robot!r}: tuning for {policy!r} names unknown fields {unknown}"
+            )
+        keep = {k: v for k, v in block.items() if getattr(params, k) == defaults[k]}
+        return dataclasses.replace(params, **keep)
+
     def replace(self, **changes: Any) -> PolicyContext:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)

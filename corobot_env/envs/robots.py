@@ -32,7 +32,10 @@ arguments still override single models. Policies read all of it through
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
 
 from corobot_env.core.margins import ROBOT_SAFETY_DISTANCE_M, SAFETY_DISTANCE_M
 from corobot_env.core.robot import ROBOT_FOOTPRINTS
@@ -56,6 +59,10 @@ class RobotProfile:
         cruise_speed_mps: the speed planners aim for on open ground, m/s (≤ the drive's).
         planning_radius_m: the disc planners model the robot as, m (None: the footprint's
             circumscribed radius). Contacts are always the footprint rectangle's.
+        tuning: per-policy parameter overrides for this robot, keyed by the policy's registry
+            name (``"mppi"``: field → value of its params dataclass). Policies apply them
+            through :meth:`~corobot_env.baselines.policy.PolicyContext.tuned` (only to fields
+            the caller left at their defaults), so no planner keeps a table of robots.
         description: one line for humans.
     """
 
@@ -66,6 +73,7 @@ class RobotProfile:
     safety_margin_m: float = SAFETY_DISTANCE_M
     cruise_speed_mps: float = 0.33
     planning_radius_m: float | None = None
+    tuning: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     description: str = ""
 
     @property
@@ -79,6 +87,8 @@ class RobotProfile:
             raise EnvError(f"robot {self.name!r}: safety_margin_m must be in 0–2 m")
         if not (0.0 < self.cruise_speed_mps <= self.drive.max_speed_mps):
             raise EnvError(f"robot {self.name!r}: cruise_speed_mps must be in (0, max speed]")
+        frozen = {str(k): MappingProxyType(dict(v)) for k, v in self.tuning.items()}
+        object.__setattr__(self, "tuning", MappingProxyType(frozen))
 
 
 JACKAL_DRIVE = DiffDriveParams(
@@ -105,6 +115,21 @@ UST10_LIDAR = LidarParams(
     mount_x_m=0.055,
 )
 
+#: MPPI on the Jackal (BARN, 2.0 m/s): aim for 1.5 m/s, roll out with its 7 m/s² wheel
+#: limit, noise scaled with the speed (0.15 m/s at 0.33 m/s → 0.6 m/s at 1.5), a 2.0 s
+#: horizon (up to 4 m ahead), fields over start and goal plus 4 m (BARN's field and the open
+#: ground round it; the box grows when they are cut off there), and the footprint rectangle
+#: as 3 discs (``mppi.body_discs``) instead of the circumscribed disc, so the 0.8 m gaps of
+#: BARN's narrowest worlds are open to it.
+JACKAL_MPPI: dict[str, Any] = {
+    "v_ref_mps": 1.5,
+    "max_wheel_accel_mps2": 7.0,
+    "sigma_wheel_mps": 0.6,
+    "horizon": 40,
+    "footprint_discs": 3,
+    "field_box_m": 4.0,
+}
+
 ROBOTS: dict[str, RobotProfile] = {
     "corobot": RobotProfile("corobot", description="CoroWare Corobot, UTM-30LX, INS, GPS"),
     "jackal": RobotProfile(
@@ -114,6 +139,7 @@ ROBOTS: dict[str, RobotProfile] = {
         gps_enabled=False,
         safety_margin_m=ROBOT_SAFETY_DISTANCE_M["jackal"],
         cruise_speed_mps=1.5,
+        tuning={"mppi": JACKAL_MPPI},
         description="Clearpath Jackal (BARN Challenge), 270° LIDAR, wheel odometry + IMU",
     ),
 }

@@ -99,13 +99,14 @@ def test_bad_parameters_raise(bad):
 def test_a_robot_profile_replaces_the_defaults_it_names_only():
     import math
 
-    from corobot_env.baselines.mppi import PROFILE_PARAMS, body_discs
+    from corobot_env.baselines.mppi import body_discs
     from corobot_env.baselines.policy import PolicyContext
+    from corobot_env.envs.robots import robot_profile
 
     jackal = PolicyContext(robot="jackal", v_max_mps=2.0, safety_margin_m=0.03)
     policy = MPPIPolicy(MPPIParams(horizon=30))
     policy.reset(context=jackal)
-    block = PROFILE_PARAMS["jackal"]
+    block = robot_profile("jackal").tuning["mppi"]  # the profile's, read through the context
     assert policy.params.v_ref_mps == block["v_ref_mps"]
     assert policy.params.horizon == 30  # set by the caller: kept
     assert policy.u.shape == (30, 2)
@@ -115,6 +116,21 @@ def test_a_robot_profile_replaces_the_defaults_it_names_only():
     assert body_discs(PolicyContext(), 3) == (PolicyContext().footprint_radius_m, [0.0])
     policy.reset()  # the Corobot again: the caller's parameters, unchanged
     assert policy.params == MPPIParams(horizon=30)
+
+
+def test_a_profile_tuning_naming_an_unknown_field_is_refused():
+    from dataclasses import replace
+
+    from corobot_env.baselines.policy import PolicyContext
+    from corobot_env.envs import robots
+
+    bad = replace(robots.ROBOTS["jackal"], name="bad-jackal", tuning={"mppi": {"horizn": 3}})
+    robots.ROBOTS["bad-jackal"] = bad
+    try:
+        with pytest.raises(BaselineError, match="horizn"):
+            PolicyContext(robot="bad-jackal").tuned(MPPIParams(), "mppi")
+    finally:
+        del robots.ROBOTS["bad-jackal"]
 
 
 def test_the_disc_cover_sees_what_the_body_ahead_of_the_centre_hits():
