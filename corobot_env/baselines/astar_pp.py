@@ -325,7 +325,7 @@ class AStarPPPolicy(ObstacleFieldPolicy):
     def _plan(self, pose: FloatArray, goal: FloatArray) -> None:
         t0 = time.perf_counter()
         p = self.params
-        margin = self.context.footprint_radius_m + SAFETY_DISTANCE_M
+        margin = self.context.footprint_radius_m + self.context.margin_m(SAFETY_DISTANCE_M)
         if self._base is None or self.context.map_access == "online":
             base = self.global_planner.field(
                 self._rule_map(), pose[:2], goal, margin_m=margin, z_ned_m=self.context.z_ned_m

@@ -109,3 +109,31 @@ def test_turns_on_the_spot_towards_a_goal_behind():
     }
     a = policy.act(o)
     assert a[0] == pytest.approx(-a[1]) and a[0] > 0  # right turn on the spot
+
+
+def test_the_global_field_keeps_the_profile_clearance_not_the_corobots():
+    """Under the Jackal the field's rule is footprint + the profile's d_s (0.03 m), not 0.2 m:
+    with the Corobot's d_s BARN's narrow worlds had no path (barn-12 stood still 100 s)."""
+    from corobot_env.baselines.policy import PolicyContext
+
+    seen = []
+    for ctx in (PolicyContext(), PolicyContext(robot="jackal", safety_margin_m=0.03)):
+        policy = AStarPPPolicy()
+        policy.reset(context=ctx)
+        field = policy.global_planner.field
+
+        def spy(*args, margin_m, _field=field, **kw):
+            seen.append(margin_m)
+            return _field(*args, margin_m=margin_m, **kw)
+
+        policy.global_planner.field = spy
+        obs = {
+            "pose": np.zeros(3, np.float32),
+            "goal": np.array([3.0, 0.0], np.float32),
+            "scan": np.full(ctx.beam_angles_rad.size, 30.0, np.float32),
+            "scan_valid": np.zeros(ctx.beam_angles_rad.size, np.float32),
+            "velocity": np.zeros(2, np.float32),
+        }
+        policy.act(obs)
+        assert seen[-1] == pytest.approx(ctx.footprint_radius_m + ctx.margin_m(0.2))
+    assert seen[0] > seen[1]
