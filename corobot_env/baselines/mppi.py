@@ -81,6 +81,10 @@ class MPPIParams(ObstacleFieldParams):
     field_period_s: float = 1.0  # the scans seen are folded into the fields this often, s
     footprint_discs: int = 1  # 1: the context's footprint disc; n ≥ 2: n discs cover the body
     field_box_m: float = 10.0  # the fields' grid covers start and goal plus this (it grows), m
+    pose_margin_m: float = 0.0  # the fused pose's error the hard check allows for, m
+    slow_band_m: float = 0.0  # speed cap: full speed this far beyond the hard check (0: off), m
+    v_slow_mps: float = 0.5  # speed cap at the hard check's boundary, m/s
+    check_plan: bool = False  # roll the averaged sequence out once more; hits → best or brake
     seed: int = 0  # noise stream (reset(seed) overrides)
 
     def __post_init__(self) -> None:
@@ -98,7 +102,8 @@ class MPPIParams(ObstacleFieldParams):
         )
         nonneg = (
             *("w_obstacle", "collision_cost", "w_path", "w_goal", "w_twirl", "w_speed"),
-            *("w_reverse", "voxel_m", "unknown_clearance_m"),
+            *("w_reverse", "voxel_m", "unknown_clearance_m", "pose_margin_m", "slow_band_m"),
+            "v_slow_mps",
         )
         _check("MPPIParams", self, positive, nonneg)
 
@@ -403,9 +408,51 @@ class MPPIPolicy(ObstacleFieldPolicy):
         return Overlay(planned, np.empty((0, 3)), self._travelled_ned(), self.status)
 
     # ---------------------------------------------------------------- fields
+    def _hard_m(self) -> float:
+        """The hard check, m: each disc of the cover plus the pose error allowed for."""
+        return self._discs[0] + self.params.pose_margin_m
+
     def _margin_m(self) -> float:
-        """Footprint disc (each disc of the cover) plus d_s (the profile's, else the thesis's)."""
-        return self._discs[0] + self.context.margin_m(SAFETY_DISTANCE_M)
+        """The hard check plus d_s (the profile's, else the thesis's), m."""
+        return self._hard_m() + self.context.margin_m(SAFETY_DISTANCE_M)
+
+    def body_clearance_m(self, pose: F64) -> float:
+        """Clearance of the body's discs at ``pose`` on the current field, less the hard check, m.
+
+        Each disc reads its cell's clearance less the distance to the cell's centre (the
+        kernel's bound); a disc off the grid reads 0.
+        """
+        assert self._clear is not None and self.field is not None
+        grid = self.field.grid
+        res = grid.resolution_m
+        h, w = self._clear.shape
+        c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+        worst = math.inf
+        for off in self._discs[1]:
+            fi = (float(pose[0]) + off * c - grid.origin_ne[0]) / res
+            fj = (float(pose[1]) + off * s - grid.origin_ne[1]) / res
+            i, j = math.floor(fi), math.floor(fj)
+            cq = 0.0
+            if 0 <= i < h and 0 <= j < w:
+                cq = float(self._clear[i, j]) - res * math.hypot(fi - i - 0.5, fj - j - 0.5)
+            worst = min(worst, cq)
+        return worst - self._hard_m()
+
+    def _speed_cap(self, pose: F64, wheels: F64) -> F64:
+        """``wheels`` scaled down (same curvature) where the body is near the hard check.
+
+        The cap rises linearly from ``v_slow_mps`` at the hard check to the drive's v_max at
+        ``slow_band_m`` beyond it: where a pose error of a few cm matters, the robot is slow
+        enough for the next cycle to correct it; in the open it is not slowed.
+        """
+        p = self.params
+        if p.slow_band_m <= 0.0:
+            return wheels
+        vmax = float(self.context.v_max_mps)
+        room = min(max(self.body_clearance_m(pose) / p.slow_band_m, 0.0), 1.0)
+        cap = p.v_slow_mps + (vmax - p.v_slow_mps) * room
+        v = 0.5 * abs(float(wheels[0] + wheels[1]))
+        return wheels * (cap / v) if v > cap else wheels
 
     def _fields(self, pose: F64, goal: F64) -> None:
         margin = self._margin_m()
@@ -441,6 +488,7 @@ class MPPIPolicy(ObstacleFieldPolicy):
         margin = self._margin_m()
         v_ref = min(p.v_ref_mps, vmax)
         radius, offsets = self._discs
+        radius += p.pose_margin_m
         cover = [1.0, float(len(offsets)), *offsets] if len(offsets) > 1 else []
         w = np.array(
             [radius, margin, v_ref, p.w_obstacle, p.collision_cost, p.w_path]
@@ -464,15 +512,51 @@ class MPPIPolicy(ObstacleFieldPolicy):
         _weighted(out_u, weights, self.u)
         best = int(np.argmin(cost))
         self._best = self._trace(pose, out_u[best])
+        fix = self._check_plan(args, out_u[best].copy(), float(cost[best])) if p.check_plan else ""
         # the control period spans `shift` steps: command their mean, then warm-start the next
         # cycle from the solution shifted by them (its last step repeated)
         shift = min(max(1, round(ctx.control_period_s / p.dt_s)), p.horizon)
-        first = self.u[:shift].mean(axis=0).astype(np.float64)
+        first = self._speed_cap(pose, self.u[:shift].mean(axis=0).astype(np.float64))
         self.u[:-shift] = self.u[shift:].copy()
         self.u[-shift:] = self.u[-1]
         self._now = first.astype(np.float32)
-        self.status = "ok" if cost.min() < p.collision_cost else "blocked"
+        self.status = fix or ("ok" if cost.min() < p.collision_cost else "blocked")
         return first
+
+    def _roll(self, args: tuple[Any, ...], u: F32) -> tuple[F32, float]:
+        """``u`` (T, 2) rolled out without noise: its clipped controls and its cost."""
+        one_u = np.empty((1, *u.shape), dtype=np.float32)
+        one_cost = np.empty(1)
+        kernel: Any = _rollouts if _rollouts is not None else _rollouts_numpy
+        kernel(
+            *args[:2],
+            np.ascontiguousarray(u, dtype=np.float32),
+            *args[3:5],
+            0.0,
+            *args[6:-2],
+            one_u,
+            one_cost,
+        )
+        return one_u[0], float(one_cost[0])
+
+    def _check_plan(self, args: tuple[Any, ...], best_u: F32, best_cost: float) -> str:
+        """Make ``self.u`` a sequence whose noise-free rollout does not hit the hard check.
+
+        The softmax average of rollouts that pass an obstacle on either side can run into it;
+        then the best sampled sequence (collision-free when its cost is under
+        ``collision_cost``) replaces it ("swerve"), else a stop at the wheel-acceleration
+        limit ("brake"); "" when the average was clear.
+        """
+        hit = self.params.collision_cost
+        u, c = self._roll(args, self.u)
+        if c < hit:
+            self.u[:] = u
+            return ""
+        if best_cost < hit:
+            self.u[:] = best_u
+            return "swerve"
+        self.u[:] = self._roll(args, np.zeros_like(self.u))[0]
+        return "brake"
 
     def _trace(self, pose: F64, u: F64) -> F64:
         """(T, 2) N-E positions of one rollout (for the overlay)."""

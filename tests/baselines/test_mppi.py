@@ -148,3 +148,26 @@ def test_the_disc_cover_sees_what_the_body_ahead_of_the_centre_hits():
     w3 = np.concatenate([w, [1.0, 3.0, -0.3, 0.0, 0.3]])
     kernel(*head, *base, w3, out, cover)
     assert one[0] < 1e4 <= cover[0]  # only the front disc touches it
+
+
+def test_the_plan_check_swerves_to_the_best_sample_or_brakes():
+    """An averaged sequence into the obstacle is replaced by the best sample, else a stop."""
+    head, extra, _ = _kernel_args(k=1, t=40)
+    extra = (*extra[:2], 2.0, 10.0, *extra[4:])  # 2 m/s wheels, 10 m/s²
+    policy = MPPIPolicy(MPPIParams(horizon=40, check_plan=True))
+    args = (*head, *extra, np.empty((1, 40, 2), np.float32), np.empty(1))
+    into = np.full((40, 2), 1.5, np.float32)  # north at 1.5 m/s into the block at N 3.0-3.4
+    _, c_into = policy._roll(args, into)
+    assert c_into >= 1e4
+    away = np.tile(np.array([[-0.2, 0.2]], np.float32), (40, 1))  # turn on the spot
+    _, c_away = policy._roll(args, away)
+    assert c_away < 1e4
+    policy.u = into.copy()
+    assert policy._check_plan(args, away, c_away) == "swerve"
+    assert np.array_equal(policy.u, away)
+    policy.u = into.copy()
+    assert policy._check_plan(args, into, c_into) == "brake"
+    speed = 0.5 * policy.u.sum(axis=1)
+    assert speed[0] < 0.2 and speed[-1] == pytest.approx(0.0, abs=1e-6)  # slowing from 0.2 m/s
+    policy.u = away.copy()
+    assert policy._check_plan(args, into, c_into) == ""  # a clear average is kept
