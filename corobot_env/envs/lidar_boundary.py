@@ -6,16 +6,18 @@ the distance field, cell walks near obstacles). On the 6244 × 6069 campus truth
 (``docs/env-models.md`` gives the measurement): far from the 100 µs a batched simulator needs.
 This module computes the same first-hit distances the other way round:
 
-1. Once per grid, :func:`boundary_index` keeps only the **boundary** occupied cells (an occupied
-   cell with a free 4-neighbour, or on the grid's edge) and buckets them by 64 × 64-cell tiles:
-   a ray from free space can only enter the occupied set through a boundary square, at the same
-   parameter as through any interior one. On the campus world that is 195,000 cells (1.5 MB of
-   int32 indices) instead of a 76 MB step table, and it stays in the CPU's cache.
+1. Once per grid, :func:`boundary_index` keeps only the row runs of occupied cells that hold a
+   **boundary** cell (an occupied cell with a free 4-neighbour, or on the grid's edge), cut at
+   every 16th column, and buckets them by 64 × 64-cell tiles: a ray from free space can only
+   enter the occupied set through a boundary square, and the run holding it is a rectangle
+   inside the occupied set entered at the same parameter. On the campus world that is 127,000
+   runs (192,000 boundary cells; ~2.5 MB) instead of a 76 MB step table, in the CPU's cache.
 2. Per scan, tiles are visited ring by ring outward from the sensor's tile. A tile whose
    angular span only holds beams already closer than the tile's nearest point is skipped
-   (occlusion culling); otherwise each of its squares gives the beams inside its angular span
+   (occlusion culling); otherwise each of its runs gives the beams inside its angular span
    (the circumscribed circle's, with a margin for the polynomial ``atan2``) and each such beam's
-   exact slab entry parameter ``t`` replaces the beam's range when smaller.
+   exact slab entry parameter ``t`` into the run's rectangle replaces the beam's range when
+   smaller.
 
 The slab entry is computed with the same expression as the marching caster's cell crossing
 (``((i + o)·r − origin)·(1/d)``), so the ranges agree to rounding (≤ 1e-12 m; tested against the
@@ -78,6 +80,7 @@ __all__ = [
 ]
 
 TILE_CELLS = 64  # tile edge in cells (3.2 m at 5 cm); A/B on campus: 32 → 64 cuts the cast ~20 %
+RUN_CELLS = 16  # a row run never crosses a multiple of this many columns (spans stay narrow)
 _ATAN_MARGIN_RAD = 1e-4  # ≫ the polynomial atan2's 1e-5 rad error
 
 
@@ -85,10 +88,13 @@ class BoundaryIndex(NamedTuple):
     """Boundary occupied cells bucketed by tile (see the module docstring).
 
     Attributes:
-        starts: (n_tiles + 1,) int64: the cells of tile ``k = ti·tiles_e + tj`` are
+        starts: (n_tiles + 1,) int64: the runs of tile ``k = ti·tiles_e + tj`` are
             ``cells[starts[k]:starts[k + 1]]``.
-        cells: (K, 2) int32 ``[i, j]`` grid indices of boundary cells, grouped by tile.
-        centres: (2, K) float64 N and E of their centres relative to the grid's corner, m.
+        cells: (K, 3) int32 ``[i, j0, j1]``: row ``i``, columns ``j0..j1`` (inclusive) of a run
+            of occupied cells along a row that holds at least one boundary cell, never
+            crossing a multiple of :data:`RUN_CELLS` columns; grouped by tile.
+        centres: (3, K) float64 N and E of each run's rectangle centre relative to the grid's
+            corner and its half-diagonal (circumscribed radius), m.
         tiles_n: tile rows (North).
         tiles_e: tile columns (East).
         occupied: the grid's (H, W) occupancy (for the sensor-inside-an-obstacle case).
@@ -105,22 +111,50 @@ class BoundaryIndex(NamedTuple):
 def boundary_index(grid: OccupancyGrid2D) -> BoundaryIndex:
     """The grid's :class:`BoundaryIndex`, built once per grid object and cached on it."""
     return grid.cached(
-        "lidar_boundary_index", lambda: _build_index(grid.occupied, grid.resolution_m)
+        "lidar_boundary_runs", lambda: _build_index(grid.occupied, grid.resolution_m)
     )
 
 
 def _build_index(occ: npt.NDArray[np.bool_], res: float) -> BoundaryIndex:
+    """Row runs of occupied cells holding a boundary cell, bucketed by tile.
+
+    A ray from free space first enters the occupied set through a boundary square; the run
+    holding that square is a rectangle inside the occupied set, entered at the same parameter
+    (a ray cannot enter the rectangle earlier without entering an occupied square earlier).
+    So the first hit is the nearest run entry, with fewer, larger primitives than single cells.
+    """
     pad = np.pad(occ, 1, constant_values=False)
     inner = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
-    ii, jj = np.nonzero(occ & ~inner)
+    boundary = occ & ~inner
+    first = occ.copy()  # a run starts after a free cell or at a multiple of RUN_CELLS
+    first[:, 1:] &= ~occ[:, :-1]
+    first[:, ::RUN_CELLS] |= occ[:, ::RUN_CELLS]
+    run_id = np.cumsum(first.ravel()).reshape(occ.shape) - 1  # run of each occupied cell
+    ii, jj = np.nonzero(first)
+    last = np.zeros(len(ii), dtype=np.int64)  # last column of each run
+    oi, oj = np.nonzero(occ)
+    ids = run_id[oi, oj]
+    np.maximum.at(last, ids, oj)
+    keep = np.zeros(len(ii), dtype=bool)
+    keep[run_id[boundary]] = True
+    ii, j0, j1 = ii[keep], jj[keep], last[keep]
     tiles_n = -(-occ.shape[0] // TILE_CELLS)
     tiles_e = -(-occ.shape[1] // TILE_CELLS)
-    tile = (ii // TILE_CELLS) * tiles_e + jj // TILE_CELLS
+    tile = (ii // TILE_CELLS) * tiles_e + j0 // TILE_CELLS
     order = np.argsort(tile, kind="stable")
     counts = np.bincount(tile, minlength=tiles_n * tiles_e)
     starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    cells = np.column_stack([ii[order], jj[order]]).astype(np.int32)
-    centres = np.ascontiguousarray((cells.T.astype(np.float64) + 0.5) * res)
+    cells = np.column_stack([ii[order], j0[order], j1[order]]).astype(np.int32)
+    length = (cells[:, 2] - cells[:, 1] + 1).astype(np.float64)
+    centres = np.ascontiguousarray(
+        np.stack(
+            [
+                (cells[:, 0] + 0.5) * res,
+                (cells[:, 1] + 0.5 * length) * res,
+                0.5 * res * np.sqrt(1.0 + length * length),
+            ]
+        )
+    )
     for arr in (starts, cells, centres):
         arr.setflags(write=False)
     return BoundaryIndex(starts, cells, centres, int(tiles_n), int(tiles_e), occ)
@@ -219,8 +253,6 @@ def trace_boundary(
     base = heading - angle_min
     full = 2.0 * math.pi / inc
     tile_m = TILE_CELLS * res
-    t_half = tile_m * math.sqrt(0.5)
-    c_half = res * math.sqrt(0.5)
     ti0, tj0 = math.floor(on / tile_m), math.floor(oe / tile_m)
     polar = np.empty((3, TILE_CELLS * TILE_CELLS))  # per tile: the cells' _polar values
     rings = math.ceil(t_max / tile_m) + 1
@@ -240,8 +272,6 @@ def trace_boundary(
                         tj,
                         tiles_e,
                         tile_m,
-                        t_half,
-                        c_half,
                         base,
                         inc,
                         full,
@@ -257,6 +287,42 @@ def trace_boundary(
                 tj += step if step > 0 else 1
 
 
+def _culled(
+    on: float,
+    oe: float,
+    lo_n: float,
+    lo_e: float,
+    size: float,
+    base: float,
+    inc: float,
+    full: float,
+    t_max: float,
+    out: np.ndarray,
+) -> bool:
+    """Whether the box ``[lo_n, lo_n + size] × [lo_e, lo_e + size]`` (m) can change no beam.
+
+    True when its nearest point is out of range, or when every beam of its angular span
+    already hit nearer than that point (occlusion culling).
+    """
+    gap_n = max(lo_n - on, 0.0, on - (lo_n + size))
+    gap_e = max(lo_e - oe, 0.0, oe - (lo_e + size))
+    near = math.sqrt(gap_n * gap_n + gap_e * gap_e)  # the box's nearest point to the sensor
+    if near >= t_max:
+        return True
+    if near == 0.0:
+        return False
+    cn, ce = lo_n + 0.5 * size - on, lo_e + 0.5 * size - oe
+    a0, a1, b0, b1 = _span(
+        _atan2(ce, cn),
+        _half_angle(size * math.sqrt(0.5), math.sqrt(cn * cn + ce * ce)),
+        base,
+        inc,
+        out.shape[0],
+        full,
+    )
+    return _hidden(out, a0, a1, near) and _hidden(out, b0, b1, near)
+
+
 def _tile(
     on: float,
     oe: float,
@@ -264,8 +330,6 @@ def _tile(
     tj: int,
     tiles_e: int,
     tile_m: float,
-    t_half: float,
-    c_half: float,
     base: float,
     inc: float,
     full: float,
@@ -278,37 +342,44 @@ def _tile(
     polar: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Project the boundary squares of tile (ti, tj) onto the beams (see the module docstring)."""
+    """Project the runs of tile (ti, tj) onto the beams unless it is culled (module docstring).
+
+    (Culling 16-cell sub-tiles of a tile as well was measured slower: 200 vs 170 µs a scan.)
+    """
     k = ti * tiles_e + tj
     first, last = starts[k], starts[k + 1]
     if first == last:
         return
-    n_beams = out.shape[0]
-    lo_n, lo_e = ti * tile_m, tj * tile_m
-    gap_n = max(lo_n - on, 0.0, on - (lo_n + tile_m))
-    gap_e = max(lo_e - oe, 0.0, oe - (lo_e + tile_m))
-    near = math.sqrt(gap_n * gap_n + gap_e * gap_e)  # tile's nearest point to the sensor
-    if near >= t_max:
+    if _culled(on, oe, ti * tile_m, tj * tile_m, tile_m, base, inc, full, t_max, out):
         return
-    if near > 0.0:  # occlusion culling: skip when every beam of the span already hit nearer
-        cn, ce = lo_n + 0.5 * tile_m - on, lo_e + 0.5 * tile_m - oe
-        a0, a1, b0, b1 = _span(
-            _atan2(ce, cn),
-            _half_angle(t_half, math.sqrt(cn * cn + ce * ce)),
-            base,
-            inc,
-            n_beams,
-            full,
-        )
-        if _hidden(out, a0, a1, near) and _hidden(out, b0, b1, near):
-            return
+    _runs(first, last, on, oe, base, inc, full, res, t_max, cells, centres, dirs, polar, out)
+
+
+def _runs(
+    first: int,
+    last: int,
+    on: float,
+    oe: float,
+    base: float,
+    inc: float,
+    full: float,
+    res: float,
+    t_max: float,
+    cells: np.ndarray,
+    centres: np.ndarray,
+    dirs: np.ndarray,
+    polar: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Runs ``first..last−1``: their candidate beams (:func:`_polar`), then the slab tests."""
+    n_beams = out.shape[0]
     m = last - first
     _polar(
         centres[0, first:last],
         centres[1, first:last],
+        centres[2, first:last],
         on,
         oe,
-        c_half,
         base,
         inc,
         full,
@@ -320,37 +391,15 @@ def _tile(
         c, w, near_cell = polar[0, q - first], polar[1, q - first], polar[2, q - first]
         if near_cell >= t_max:
             continue
-        i, j = cells[q, 0], cells[q, 1]
+        i, j, j1 = cells[q, 0], cells[q, 1], cells[q, 2]
         a0, a1 = max(math.floor(c - w), 0), min(math.floor(c + w) + 1, n_beams)
-        _slabs(i, j, on, oe, res, near_cell, t_max, a0, a1, dirs, out)
+        _slabs(i, j, j1, on, oe, res, near_cell, t_max, a0, a1, dirs, out)
         if c + w >= full:  # the part past 2π wraps to the first beams
-            _slabs(
-                i,
-                j,
-                on,
-                oe,
-                res,
-                near_cell,
-                t_max,
-                0,
-                min(math.floor(c + w - full) + 1, n_beams),
-                dirs,
-                out,
-            )
+            b1 = min(math.floor(c + w - full) + 1, n_beams)
+            _slabs(i, j, j1, on, oe, res, near_cell, t_max, 0, b1, dirs, out)
         elif c - w < 0.0:  # the part below 0 wraps to the last beams
-            _slabs(
-                i,
-                j,
-                on,
-                oe,
-                res,
-                near_cell,
-                t_max,
-                max(math.floor(c - w + full), 0),
-                n_beams,
-                dirs,
-                out,
-            )
+            b0 = max(math.floor(c - w + full), 0)
+            _slabs(i, j, j1, on, oe, res, near_cell, t_max, b0, n_beams, dirs, out)
 
 
 def _hidden(out: np.ndarray, b0: int, b1: int, near: float) -> bool:
@@ -364,9 +413,9 @@ def _hidden(out: np.ndarray, b0: int, b1: int, near: float) -> bool:
 def _polar(
     cn_all: np.ndarray,
     ce_all: np.ndarray,
+    radius: np.ndarray,
     on: float,
     oe: float,
-    c_half: float,
     base: float,
     inc: float,
     full: float,
@@ -395,17 +444,19 @@ def _polar(
         r = math.pi - r if cn < 0.0 else r
         theta = -r if ce < 0.0 else r
         d = math.sqrt(cn * cn + ce * ce)
-        x = c_half / (d + 1e-300)  # asin(x) ≤ x + 0.2·x³ for x ≤ 0.5
-        half = x + 0.2 * x * x * x if d > 2.0 * c_half else 2.0 * math.pi
+        rad = radius[q]
+        x = rad / (d + 1e-300)  # asin(x) ≤ x + 0.2·x³ for x ≤ 0.5
+        half = x + 0.2 * x * x * x if d > 2.0 * rad else 2.0 * math.pi
         c = (base - theta) * inv_inc
         pc[q] = c - full * math.floor(c * inv_full)
         pw[q] = (half + _ATAN_MARGIN_RAD) * inv_inc
-        pnear[q] = d - c_half - 1e-6 * (1.0 + d)
+        pnear[q] = d - rad - 1e-6 * (1.0 + d)
 
 
 def _slabs(
     i: int,
     j: int,
+    j1: int,
     on: float,
     oe: float,
     res: float,
@@ -416,7 +467,7 @@ def _slabs(
     dirs: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Beams b0..b1−1 against the closed square of cell (i, j): keep the nearer entry.
+    """Beams b0..b1−1 against the closed rectangle of row i, columns j..j1: keep the nearer entry.
 
     ``near`` is a lower bound of the square's distance: beams already nearer skip the test.
     """
@@ -432,9 +483,9 @@ def _slabs(
         else:
             continue
         if de != 0.0:
-            tc = ((j + (0 if de > 0 else 1)) * res - oe) * dirs[b, 3]
-            td = ((j + (1 if de > 0 else 0)) * res - oe) * dirs[b, 3]
-        elif j * res <= oe <= (j + 1) * res:
+            tc = ((j if de > 0 else j1 + 1) * res - oe) * dirs[b, 3]
+            td = ((j1 + 1 if de > 0 else j) * res - oe) * dirs[b, 3]
+        elif j * res <= oe <= (j1 + 1) * res:
             tc, td = -math.inf, math.inf
         else:
             continue
@@ -451,6 +502,8 @@ if HAVE_NUMBA:  # numba resolves the callees by their module-level names
     _slabs = _inline(_slabs)
     _hidden = _inline(_hidden)
     _polar = njit(cache=True, error_model="numpy", fastmath=True)(_polar)
+    _culled = _inline(_culled)
+    _runs = _inline(_runs)
     _tile = _inline(_tile)
     trace_boundary = njit(cache=True, error_model="numpy")(trace_boundary)
 

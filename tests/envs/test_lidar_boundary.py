@@ -57,12 +57,24 @@ def test_sensor_inside_an_obstacle_and_outside_the_grid() -> None:
     _agree(grid, np.vstack([inside, outside]), params)
 
 
-def test_index_keeps_only_boundary_cells() -> None:
-    occ = np.zeros((10, 10), bool)
-    occ[2:7, 2:7] = True
+def test_index_keeps_row_runs_holding_boundary_cells() -> None:
+    occ = np.zeros((40, 40), bool)
+    occ[2:7, 2:7] = True  # a 5 × 5 block: every row holds a boundary cell, one run per row
+    occ[10, 14:20] = True  # a row run across column 16 (a multiple of RUN_CELLS): split there
+    occ[12, 30] = True  # a lone cell
     ix = boundary_index(OccupancyGrid2D(np.array([0.0, 0.0]), RES, occ))
-    cells = {tuple(c) for c in ix.cells.tolist()}
-    assert (4, 4) not in cells and (2, 2) in cells and len(cells) == 25 - 9
+    runs = sorted(tuple(c) for c in ix.cells.tolist())
+    block = [(i, 2, 6) for i in range(2, 7)]
+    assert runs == sorted([*block, (10, 14, 15), (10, 16, 19), (12, 30, 30)])
+    covered = np.zeros_like(occ)
+    for i, j0, j1 in runs:
+        covered[i, j0 : j1 + 1] = True
+    assert (covered <= occ).all()  # every run lies inside the occupied set
+    row = ix.cells.tolist().index([10, 16, 19])
+    # the run's rectangle: centre N, E and half-diagonal, m
+    np.testing.assert_allclose(
+        ix.centres[:, row], [10.5 * RES, 18.0 * RES, 0.5 * RES * np.sqrt(17.0)]
+    )
 
 
 @pytest.mark.slow
