@@ -43,7 +43,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_corpus import load_average
+from bench_build import load_average
 
 GOALS = {"scans_kept": 0.95, "at_code": 0.001, "rhc_easy": 0.80}
 

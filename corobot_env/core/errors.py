@@ -9,3 +9,7 @@ from __future__ import annotations
 
 class CorobotError(Exception):
     """Base class of every error corobot-env raises on purpose."""
+
+
+class GridError(CorobotError, ValueError):
+    """A grid algorithm (:mod:`.edt`, :mod:`.grid_dijkstra`) got an input it cannot take."""

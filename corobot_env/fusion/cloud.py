@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from corobot_env.core.files import atomic_write
+from corobot_env.core.files import atomic_write, savez_fast
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.types import F64, I64, Bool, Trajectory
 
@@ -107,7 +107,7 @@ class PointCloud:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(
             path,
-            lambda tmp: np.savez_compressed(tmp, **arrays),  # type: ignore[arg-type]
+            lambda tmp: savez_fast(tmp, **arrays),
             suffix=".tmp.npz",
         )
         return path

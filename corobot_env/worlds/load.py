@@ -47,6 +47,7 @@ __all__ = [
     "SMALL_TEST_BOX",
     "WorldParams",
     "build_world",
+    "cache_entry",
     "carve_range_m",
     "load_cloud",
     "load_prior",
@@ -82,9 +83,7 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
     p = WorldParams.from_kwargs({**source_defaults(name_or_path), **params})
     if kind == "world":
         return World.load(path)
-    data_hash = cache.file_sha256(path, *rig_files(kind, name, p))
-    key = cache.cache_key(data_hash, dataclasses.asdict(p), kind)
-    entry = cache.cache_dir() / "worlds" / f"{name}-{key}.npz"
+    data_hash, entry = _entry(kind, path, name, p)
     source = name if is_shipped(name_or_path) else str(path)
     memo = f"{entry}|{source}"
     world = _LOADED.get(memo)
@@ -99,6 +98,30 @@ def load_world(name_or_path: str | os.PathLike[str], **params: Any) -> World:
             world = dataclasses.replace(world, meta=dataclasses.replace(world.meta, source=source))
         _LOADED[memo] = world
     return world
+
+
+def cache_entry(name_or_path: str | os.PathLike[str], **params: Any) -> Path:
+    """The cache file :func:`load_world` reads or writes for this source and parameters.
+
+    Its name is the world's name and a key over the source's bytes, the parameters and
+    :data:`.cache.CODE_VERSION`, so entries of other parameters or of an older code version
+    may lie beside it in the same folder; this is the one the current code loads.
+
+    Raises:
+        WorldError: as :func:`load_world` (a saved world or a BARN source has no entry).
+    """
+    kind, path, name = resolve_source(name_or_path)
+    if kind == "world":
+        raise WorldError(f"world {path}: a saved world is read as it is, not from the cache")
+    p = WorldParams.from_kwargs({**source_defaults(name_or_path), **params})
+    return _entry(kind, path, name, p)[1]
+
+
+def _entry(kind: str, path: Path, name: str, p: WorldParams) -> tuple[str, Path]:
+    """(the source's data hash, its cache file) for parameters ``p``."""
+    data_hash = cache.file_sha256(path, *rig_files(kind, name, p))
+    key = cache.cache_key(data_hash, dataclasses.asdict(p), kind)
+    return data_hash, cache.cache_dir() / "worlds" / f"{name}-{key}.npz"
 
 
 def _save(world: World, path: Path) -> None:

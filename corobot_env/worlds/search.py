@@ -4,7 +4,8 @@ A cell is *traversable* when it is observed free and its centre is at least ``in
 (footprint circumscribed radius + safety margin) from the centre of every occupied or
 unobserved cell, so a disc of that radius around the robot's centre touches no obstacle at any
 heading. Shortest paths are 8-connected on traversable cells (edge lengths ``res`` and
-``√2·res``), computed by :class:`skimage.graph.MCP_Geometric` (Dijkstra). Grids are indexed
+``√2·res``), computed by :func:`corobot_env.core.grid_dijkstra.dijkstra` (the lengths are the
+floats of ``skimage.graph.MCP_Geometric(…, fully_connected=True)``). Grids are indexed
 ``[i, j]`` with ``i`` along North and ``j`` along East; lengths are metres.
 """
 
@@ -16,15 +17,20 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
+from corobot_env.core.edt import distance_cells
+from corobot_env.core.grid_dijkstra import dijkstra, trace
+
 Bool2 = npt.NDArray[np.bool_]
 F64 = npt.NDArray[np.float64]
 
 
 def clearance_m(blocked: Bool2, resolution_m: float) -> F64:
-    """Distance (m) from each cell centre to the nearest blocked cell centre (0 on blocked)."""
-    if not blocked.any():
-        return np.full(blocked.shape, np.inf)
-    d = np.asarray(ndimage.distance_transform_edt(~blocked), dtype=np.float64)
+    """Distance (m) from each cell centre to the nearest blocked cell centre (0 on blocked).
+
+    Exact (:func:`corobot_env.core.edt.distance_cells`: the floats scipy's
+    ``distance_transform_edt`` gives); inf everywhere when nothing is blocked.
+    """
+    d = distance_cells(blocked)
     return d if resolution_m == 1.0 else d * resolution_m
 
 
@@ -51,12 +57,9 @@ def path_lengths_m(trav: Bool2, start: tuple[int, int], resolution_m: float) -> 
         start: (i, j) start cell; it must be traversable.
         resolution_m: cell size, m.
     """
-    from skimage.graph import MCP_Geometric
-
     costs = np.where(trav, resolution_m, np.inf)
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    cum, _ = mcp.find_costs([start])
-    return np.where(trav, np.asarray(cum, dtype=np.float64), np.inf)
+    cum, _ = dijkstra(costs, [start])
+    return np.where(trav, cum, np.inf)
 
 
 def shortest_path(
@@ -67,17 +70,14 @@ def shortest_path(
     Returns ``(inf, empty)`` when the goal is not reachable. Cost = length: each step between
     cells of size ``res`` costs ``res`` (straight) or ``√2·res`` (diagonal).
     """
-    from skimage.graph import MCP_Geometric
-
     if not (trav[start] and trav[goal]):
         return float("inf"), np.zeros((0, 2), dtype=np.int64)
     costs = np.where(trav, resolution_m, np.inf)
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    cum, _ = mcp.find_costs([start], [goal], find_all_ends=False)
+    cum, pred = dijkstra(costs, [start], target=goal)
     length = float(cum[goal])
     if not np.isfinite(length):
         return float("inf"), np.zeros((0, 2), dtype=np.int64)
-    return length, np.asarray(mcp.traceback(goal), dtype=np.int64)
+    return length, np.asarray(trace(pred, goal), dtype=np.int64)
 
 
 def segment_cells(a_ij: npt.ArrayLike, b_ij: npt.ArrayLike) -> npt.NDArray[np.int64]:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.edt import distance_cells
 from corobot_env.worlds.errors import WorldError
 
 F64 = npt.NDArray[np.float64]
@@ -163,7 +164,7 @@ def fill_beam_gaps(
     rows, cols = np.nonzero(cand[labels])
     if rows.size == 0:
         return free
-    inside = ndimage.distance_transform_edt(unknown) * res
+    inside = distance_cells(~unknown) * res  # to the nearest known cell
     width_all = np.zeros(n + 1)
     np.maximum.at(width_all, labels[rows, cols], inside[rows, cols])
     width = 2.0 * width_all[1:] - res
@@ -172,7 +173,7 @@ def fill_beam_gaps(
     r = np.full(n + 1, np.inf)
     np.minimum.at(r, labels[rows, cols], tree.query(centres)[0])
     if return_dist_m is None:
-        return_dist_m = ndimage.distance_transform_edt(~occupied) * res
+        return_dist_m = distance_cells(occupied) * res
     near = np.full(n + 1, np.inf)
     np.minimum.at(near, labels[rows, cols], np.asarray(return_dist_m)[rows, cols])
     spacing = spacing_rad * r + res

@@ -13,7 +13,6 @@ import hashlib
 import json
 import math
 import os
-import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -22,6 +21,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.edt import squared_edt
+from corobot_env.core.files import savez_fast
 from corobot_env.worlds import search
 from corobot_env.worlds.errors import WorldError
 from corobot_env.worlds.grid import OccupancyGrid2D
@@ -183,7 +184,7 @@ class World:
         meta = {**asdict(self.meta), "format": WORLD_FORMAT}
         g = self.truth
         with open(path, "wb") as f:
-            _savez_fast(
+            savez_fast(
                 f,
                 corobot_world=np.int64(WORLD_FORMAT),
                 occupied=g.occupied,
@@ -225,8 +226,13 @@ class World:
 
 
 def squared_cells(blocked: Bool2) -> npt.NDArray[np.uint16]:
-    """Squared distance (cells², exact integers, capped) from each cell to a blocked cell."""
-    return _to_squared_cells(search.clearance_m(blocked, 1.0), 1.0)
+    """Squared distance (cells², exact integers, capped) from each cell to a blocked cell.
+
+    :data:`CLEARANCE_CAP_SQ` everywhere when nothing is blocked.
+    """
+    sq = squared_edt(blocked)
+    np.minimum(sq, CLEARANCE_CAP_SQ, out=sq)
+    return sq.astype(np.uint16)
 
 
 def distance_field(occupied: Bool2, resolution_m: float) -> npt.NDArray[np.float32]:
@@ -239,7 +245,10 @@ def distance_field(occupied: Bool2, resolution_m: float) -> npt.NDArray[np.float
 
 
 def _from_squared_cells(sq: npt.NDArray[np.uint16], resolution_m: float) -> npt.NDArray[np.float32]:
-    return (np.sqrt(sq.astype(np.float64)) * resolution_m).astype(np.float32)
+    """Squared cells → metres, float32: ``float32(√sq · res)``, read from a 65,536-entry table."""
+    root = np.sqrt(np.arange(CLEARANCE_CAP_SQ + 1, dtype=np.float64))
+    table = (root * resolution_m).astype(np.float32)
+    return table[np.asarray(sq, dtype=np.uint16)]
 
 
 def _to_squared_cells(distance: npt.NDArray[Any], resolution_m: float) -> npt.NDArray[np.uint16]:
@@ -249,14 +258,6 @@ def _to_squared_cells(distance: npt.NDArray[Any], resolution_m: float) -> npt.ND
     np.multiply(sq, sq, out=sq)
     np.minimum(sq, CLEARANCE_CAP_SQ, out=sq)
     return np.rint(sq, out=sq).astype(np.uint16)
-
-
-def _savez_fast(file: Any, **arrays: Any) -> None:
-    """``np.savez_compressed`` at deflate level 1 (a fifth of the time, ~10 % larger)."""
-    with zipfile.ZipFile(file, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
-        for name, value in arrays.items():
-            with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 def truth_hash(origin_ne: F64, resolution_m: float, occupied: Bool2, free: Bool2) -> str:

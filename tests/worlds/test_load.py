@@ -10,7 +10,7 @@ import pytest
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.worlds import World, WorldError, load_world
 from corobot_env.worlds.crop import crop_cloud
-from corobot_env.worlds.load import SMALL_TEST_BOX, load_cloud
+from corobot_env.worlds.load import SMALL_TEST_BOX, cache_entry, load_cloud
 
 
 def test_small_test_is_a_real_piece_of_the_campus(small_world: World) -> None:
@@ -27,13 +27,23 @@ def test_small_test_is_a_real_piece_of_the_campus(small_world: World) -> None:
 def test_a_second_load_comes_from_the_cache(small_world: World) -> None:
     again = load_world("small-test")
     assert again is small_world  # one World per cache entry and process
-    entries = (Path(os.environ["COROBOT_CACHE_DIR"]) / "worlds").glob("small-test-*.npz")
-    cached = [w for w in map(World.load, entries) if w.meta.params == small_world.meta.params]
-    assert len(cached) == 1  # the entry on disk holds the same truth
-    again = cached[0]
+    entry = cache_entry("small-test")
+    assert entry.parent == Path(os.environ["COROBOT_CACHE_DIR"]) / "worlds"
+    # the entry of this code version; others (older CODE_VERSIONs, other parameters) may lie
+    # beside it in a cache folder that outlived a bump, and are never read
+    again = World.load(entry)  # the entry on disk holds the same truth
     assert again.meta.world_hash == small_world.meta.world_hash
     assert np.array_equal(again.truth.occupied, small_world.truth.occupied)
     assert np.array_equal(again.clearance_sq, small_world.clearance_sq)
+
+
+def test_an_older_code_versions_entry_is_another_file(monkeypatch: pytest.MonkeyPatch) -> None:
+    from corobot_env.worlds import cache
+
+    now = cache_entry("small-test")
+    monkeypatch.setattr(cache, "CODE_VERSION", cache.CODE_VERSION - 1)
+    old = cache_entry("small-test")
+    assert old != now and old.parent == now.parent and old.name.startswith("small-test-")
 
 
 def test_a_cloud_path_and_a_saved_world_build_the_same_world(

@@ -54,3 +54,26 @@ def test_segment_is_clear() -> None:
     trav[5, 5] = False
     assert not search.segment_is_clear(trav, np.array([0.5, 0.5]), np.array([9.5, 9.5]))
     assert not search.segment_is_clear(trav, np.array([0.5, 0.5]), np.array([12.0, 0.5]))
+
+
+def test_lengths_are_the_floats_of_skimages_mcp_geometric() -> None:
+    # the grid proofs moved from MCP_Geometric to core.grid_dijkstra: same metric, same floats
+    from skimage.graph import MCP_Geometric
+
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        trav = rng.random((60, 70)) > 0.3
+        s, g = (1, 2), (55, 66)
+        trav[s] = trav[g] = True
+        costs = np.where(trav, 0.05, np.inf)
+        mcp = MCP_Geometric(costs, fully_connected=True)
+        cum, _ = mcp.find_costs([s])
+        ref = np.where(trav, cum, np.inf)
+        assert np.array_equal(search.path_lengths_m(trav, s, 0.05), ref)
+        length, cells = search.shortest_path(trav, s, g, 0.05)
+        assert length == ref[g] or (math.isinf(length) and math.isinf(ref[g]))
+        if math.isfinite(length):  # a connected 8-neighbour chain from start to goal
+            assert tuple(cells[0]) == s and tuple(cells[-1]) == g
+            assert np.abs(np.diff(cells, axis=0)).max() == 1 and trav[tuple(cells.T)].all()
+            steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
+            assert np.isclose(0.05 * np.where(steps == 2, math.sqrt(2), 1.0).sum(), length)
