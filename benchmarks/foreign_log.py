@@ -34,39 +34,30 @@ import sys
 import tempfile
 import time
 import warnings
-from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from bench_build import load_average
+from raw_carmen import read_flaser
 
 GOALS = {"scans_kept": 0.95, "at_code": 0.001, "rhc_easy": 0.80}
 
 
-def _opener(path: Path) -> TextIO:
-    return gzip.open(path, "rt") if path.suffix == ".gz" else open(path)
-
-
 def raw_scans(path: Path) -> tuple[int, float]:
-    """(FLASER scans, no-return code m) from the raw lines: the mode of the per-scan maxima."""
-    n_scans, maxima = 0, Counter[str]()
-    with _opener(path) as fh:
-        for line in fh:
-            tok = line.split()
-            if not tok or tok[0] != "FLASER":
-                continue
-            n = int(tok[1])
-            r = np.array(tok[2 : 2 + n], dtype=float)
-            maxima[tok[2 + int(np.argmax(r))]] += 1
-            n_scans += 1
-    if n_scans == 0:
-        raise SystemExit(f"{path}: no FLASER line (not a CARMEN laser log)")
-    return n_scans, float(maxima.most_common(1)[0][0])
+    """(FLASER scans, no-return code m) from the raw lines, the mode of the per-scan maxima.
+
+    Read by ``tests/raw_carmen.py`` (the corpus tests' reading), never the package's reader.
+    """
+    try:
+        raw = read_flaser(path)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+    return len(raw.ranges), raw.code
 
 
 def _corobot(args: list[str], cwd: Path) -> tuple[str, float]:

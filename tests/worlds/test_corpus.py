@@ -7,14 +7,13 @@ reader that learnt a wrong code or a wrong beam geometry fails them.
 
 from __future__ import annotations
 
-import gzip
 import math
 import warnings
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
+from raw_carmen import read_flaser
 
 from corobot_env.data import CORPUS_LOGS, PLACES, SHIPPED_LOGS, shipped_log_path
 from corobot_env.worlds import WorldError
@@ -29,18 +28,8 @@ PARAMS = [n if n in FAST else pytest.param(n, marks=pytest.mark.slow) for n in N
 
 def _raw(name: str) -> tuple[list[np.ndarray], np.ndarray, float]:
     """(ranges per scan, laser poses (S, 3), no-return code m) straight from the log's lines."""
-    scans, poses, maxima = [], [], Counter[str]()
-    with gzip.open(shipped_log_path(name), "rt") as fh:
-        for line in fh:
-            tok = line.split()
-            if not tok or tok[0] != "FLASER":
-                continue
-            n = int(tok[1])
-            r = np.array(tok[2 : 2 + n], dtype=float)
-            maxima[tok[2 + int(np.argmax(r))]] += 1
-            scans.append(r)
-            poses.append([float(v) for v in tok[2 + n : 5 + n]])
-    return scans, np.array(poses), float(maxima.most_common(1)[0][0])
+    raw = read_flaser(shipped_log_path(name))
+    return raw.ranges, raw.poses, raw.code
 
 
 def _bearings(n: int) -> np.ndarray:
