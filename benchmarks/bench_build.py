@@ -86,6 +86,13 @@ def load_average() -> str:
     return " ".join(path.read_text().split()[:3]) if path.exists() else "n/a"
 
 
+def goal_line(what: str, seconds: float, goal_s: float, unit: str = "CPU-s") -> str:
+    """``WHAT: 6.46 CPU-s (meets the goal of 20 s); load …`` (``MISSES`` above the goal)."""
+    verdict = "meets" if seconds <= goal_s else "MISSES"
+    goal = f"{verdict} the goal of {goal_s:.0f} s"
+    return f"{what}: {seconds:.2f} {unit} ({goal}); load {load_average()}"
+
+
 def first_build(name: str, check: bool) -> dict[str, list[float]]:
     """Phase → [wall s, CPU s] of ``name``'s first build in a fresh process and empty cache."""
     with tempfile.TemporaryDirectory(prefix="build-cache-") as cache:
@@ -124,11 +131,7 @@ def main(argv: list[str]) -> int:
         )
         if r["world"][1] > slowest[1]:
             slowest = (name, r["world"][1])
-    verdict = "meets" if slowest[1] <= GOAL_S else "MISSES"
-    print(
-        f"slowest first build: {slowest[0]} {slowest[1]:.2f} CPU-s "
-        f"({verdict} the goal of {GOAL_S:.0f} s); load {load_average()}"
-    )
+    print(goal_line(f"slowest first build ({slowest[0]})", slowest[1], GOAL_S))
     return 0
 
 

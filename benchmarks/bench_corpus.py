@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_build import first_build, load_average
+from bench_build import first_build, goal_line, load_average
 
 GOALS_S = {"fuse": 5.0, "build": 20.0, "bench": 600.0}
 
@@ -57,8 +57,7 @@ def main(argv: list[str]) -> int:
             worst["fuse"], worst["build"] = max(worst["fuse"], fc), max(worst["build"], bc)
             print(f"{name:<18} {f:7.2f} {fc:8.2f} {b:8.2f} {bc:9.2f}  {load_average()}", flush=True)
     for k, v in worst.items():
-        verdict = "meets" if v <= GOALS_S[k] else "MISSES"
-        print(f"slowest {k}: {v:.2f} CPU-s ({verdict} the goal of {GOALS_S[k]:.0f} s)")
+        print(goal_line(f"slowest {k}", v, GOALS_S[k]))
     if args.bench is not None:
         cmd = [
             sys.executable,
@@ -78,11 +77,7 @@ def main(argv: list[str]) -> int:
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True)
         wall = time.perf_counter() - t0
-        verdict = "meets" if wall <= GOALS_S["bench"] else "MISSES"
-        print(
-            f"corpus-easy bench: {wall:.0f} s wall ({verdict} the goal of 600 s); "
-            f"load {load_average()}"
-        )
+        print(goal_line("corpus-easy bench", wall, GOALS_S["bench"], unit="s wall"))
     return 0
 
 

@@ -92,6 +92,23 @@ def _neighbours(w2: int) -> tuple[npt.NDArray[np.int64], F64]:  # pragma: no cov
     return offs, lens
 
 
+@njit(cache=True, inline="always")
+def _improve(
+    flat: F64, cum: F64, pred: I32, a: int, b: int, length: float, ca: float, base: float
+) -> float:  # pragma: no cover - numba
+    """Reach ``b`` through ``a`` if that is cheaper: its new cost, else −1 (nothing changed).
+
+    ``ca`` is half of ``a``'s cost and ``base`` its cumulative cost; the edge costs
+    ``length · (ca + ½·cost_b)``, the order of operations of ``MCP_Geometric``.
+    """
+    nd = base + length * (ca + 0.5 * flat[b])
+    if nd >= cum[b]:
+        return -1.0
+    cum[b] = nd
+    pred[b] = a
+    return nd
+
+
 @njit(cache=True, nogil=True)
 def _buckets(  # noqa: C901 (one loop: the kernel's speed is the point)
     cost: F64,
@@ -155,11 +172,9 @@ def _buckets(  # noqa: C901 (one loop: the kernel's speed is the point)
             old = state[b]
             if old == -2:
                 continue
-            nd = base + lens[k] * (ca + 0.5 * flat[b])
-            if nd >= cum[b]:
+            nd = _improve(flat, cum, pred, a, b, lens[k], ca, base)
+            if nd < 0.0:
                 continue
-            cum[b] = nd
-            pred[b] = a
             rq = np.int32(np.int64(nd * inv) & mask)
             if old == rq:
                 continue
@@ -208,6 +223,8 @@ def _heap(  # noqa: C901 (one loop: the kernel's speed is the point)
         a = heap[0]
         pos[a] = -1
         state[a] = -2
+        if a == stop:  # settled: its cost and path are final
+            break
         size -= 1
         if size > 0:  # the last to the root, sifted down
             x, kx = heap[size], key[size]
@@ -224,19 +241,15 @@ def _heap(  # noqa: C901 (one loop: the kernel's speed is the point)
                 pos[heap[i]] = i
                 i = c
             heap[i], key[i], pos[x] = x, kx, i
-        if a == stop:
-            break
         ca = 0.5 * flat[a]
         base = cum[a]
         for k in range(8):
             b = a + offs[k]
             if state[b] == -2:
                 continue
-            nd = base + lens[k] * (ca + 0.5 * flat[b])
-            if nd >= cum[b]:
+            nd = _improve(flat, cum, pred, a, b, lens[k], ca, base)
+            if nd < 0.0:
                 continue
-            cum[b] = nd
-            pred[b] = a
             i = pos[b]
             if i < 0:
                 i = size
