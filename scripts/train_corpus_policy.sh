@@ -11,7 +11,11 @@
 # policy shipped before (SHIP_ANYWAY=1 skips that check); the sidecar gets a `shipped_at` stamp,
 # which makes it the one `corobot eval --policy ppo` picks.
 #
+# The policy observes the global plan (the prior map's cost-to-go field in the robot frame,
+# [plan] in the config; docs/rl.md) besides the scan, goal and velocity.
+#
 #   nice -n 5 bash scripts/train_corpus_policy.sh        # RUN=folder for the run's files
+#   MAX_WALL_S=2700 bash scripts/train_corpus_policy.sh  # a shorter learning budget, s
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python}
@@ -20,7 +24,9 @@ DEST=corobot_env/data/policies
 NAME=ppo-corpus
 if [ "${SKIP_TRAIN:-0}" != 1 ]; then  # SKIP_TRAIN=1: ship from a finished run in $RUN
   rm -rf "$RUN"
-  "$PY" -m corobot_env.cli train --config "$DEST/$NAME.train.toml" --out "$RUN" --quiet
+  WALL=()
+  if [ -n "${MAX_WALL_S:-}" ]; then WALL=(--max-wall-s "$MAX_WALL_S"); fi
+  "$PY" -m corobot_env.cli train --config "$DEST/$NAME.train.toml" --out "$RUN" --quiet "${WALL[@]}"
 fi
 SRC=$("$PY" -m corobot_env.baselines.rl.select "$RUN")
 echo "selected $SRC"

@@ -203,6 +203,40 @@ class RandomizeParams:
             )
 
 
+@dataclass(frozen=True)
+class PlanParams:
+    """The global plan as an observation (``[plan]`` in the train config, :mod:`.plan_obs`).
+
+    Attributes:
+        enabled: add the ``plan`` key (the prior map's cost-to-go field in the robot frame).
+        lookahead_m: the two distances down the field whose body-frame bearings are given, m.
+        ctg_clip_m: the cost-to-go is clipped to this and scaled to 0..1, m.
+        near_m: a robot off the field reads the nearest field cell within this, m.
+        shaping: add ``w_progress · (Δ cost-to-go − Δ goal range)`` to the training reward.
+        shaping_clip_m: each step's shaping progress is clipped to ±this, m.
+        cache_size: fields kept per process (LRU; one per start and goal).
+    """
+
+    enabled: bool = False
+    lookahead_m: tuple[float, float] = (1.0, 2.5)
+    ctg_clip_m: float = 30.0
+    near_m: float = 1.0
+    shaping: bool = True
+    shaping_clip_m: float = 0.3
+    cache_size: int = 256
+
+    def __post_init__(self) -> None:
+        la = tuple(self.lookahead_m)
+        _need(
+            len(la) == 2 and 0.1 <= la[0] <= la[1] <= 20.0,
+            f"plan.lookahead_m={list(la)}: two distances 0.1 ≤ a ≤ b ≤ 20 m",
+        )
+        _need(1.0 <= self.ctg_clip_m <= 1000.0, "plan.ctg_clip_m in 1–1000 m")
+        _need(0.1 <= self.near_m <= 5.0, "plan.near_m in 0.1–5 m")
+        _need(0.01 <= self.shaping_clip_m <= 5.0, "plan.shaping_clip_m in 0.01–5 m")
+        _need(1 <= self.cache_size <= 100_000, "plan.cache_size in 1–100000")
+
+
 def _check_arch(arch: tuple[int, ...], where: str) -> None:
     _need(
         len(arch) >= 1 and all(isinstance(n, int) and 1 <= n <= 1024 for n in arch),
@@ -217,6 +251,7 @@ NESTED: dict[str, type] = {
     "curriculum": CurriculumParams,
     "reward": RewardWeights,
     "randomize": RandomizeParams,
+    "plan": PlanParams,
 }
 
 
@@ -252,6 +287,7 @@ class TrainConfig:
     curriculum: CurriculumParams = field(default_factory=CurriculumParams)
     reward: RewardWeights = field(default_factory=RewardWeights)
     randomize: RandomizeParams = field(default_factory=RandomizeParams)
+    plan: PlanParams = field(default_factory=PlanParams)
 
     def __post_init__(self) -> None:
         _need(self.algo in ALGOS, f"unknown algorithm {self.algo!r}; use one of {ALGOS}")

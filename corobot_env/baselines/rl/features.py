@@ -10,6 +10,7 @@ re-applied at every call site. Features, in order:
 | ``n_sectors`` | ``scan`` m, ``scan_valid`` | min range per sector, over valid beams (1) |
 | 3 | ``goal`` (range m, bearing rad) | min(range, ``goal_clip_m``) / ``goal_clip_m``, sin, cos |
 | 2 | ``velocity`` (v m/s, ω rad/s) | as given (VecNormalize normalises it) |
+| 7 | ``plan`` (only when the space has it) | as given (:mod:`.plan_obs`, already in −1..1) |
 
 (1) invalid beams count as ``scan_clip_m``; ranges clipped to ``scan_clip_m`` and divided by it
 (0 near … 1 far); sectors follow the scan order, sector 0 the rightmost (ROS −135°). The
@@ -60,7 +61,10 @@ class CorobotFeatures(BaseFeaturesExtractor):
 
             raise LayoutMismatchError(f"CorobotFeatures: observation lacks keys {missing}")
         n_vel = int(observation_space.spaces["velocity"].shape[0])  # type: ignore[index]
-        super().__init__(observation_space, features_dim=n_sectors + 3 + n_vel)
+        plan = observation_space.spaces.get("plan")
+        n_plan = int(plan.shape[0]) if plan is not None else 0  # type: ignore[index]
+        super().__init__(observation_space, features_dim=n_sectors + 3 + n_vel + n_plan)
+        self.use_plan = n_plan > 0
         self.n_sectors = n_sectors
         self.scan_clip_m = float(scan_clip_m)
         self.goal_clip_m = float(goal_clip_m)
@@ -75,7 +79,10 @@ class CorobotFeatures(BaseFeaturesExtractor):
         rng = goal[:, :1].clamp(0.0, self.goal_clip_m) / self.goal_clip_m
         bearing = goal[:, 1:2]
         parts = [sectors / clip, rng, torch.sin(bearing), torch.cos(bearing)]
-        return torch.cat([*parts, observations["velocity"]], dim=1)
+        parts.append(observations["velocity"])
+        if self.use_plan:
+            parts.append(observations["plan"])
+        return torch.cat(parts, dim=1)
 
 
 def policy_kwargs(config: TrainConfig) -> dict[str, Any]:

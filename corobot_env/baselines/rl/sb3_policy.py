@@ -15,8 +15,9 @@ import numpy.typing as npt
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.policy import Observation, PolicyContext
 from corobot_env.baselines.rl import checkpoints
-from corobot_env.baselines.rl.layout import check_layout, env_layout
+from corobot_env.baselines.rl.layout import check_layout, layout_of
 from corobot_env.baselines.rl.obs_stats import load_stats
+from corobot_env.core.errors import CorobotError
 
 
 class SB3Policy:
@@ -29,11 +30,20 @@ class SB3Policy:
         deterministic: passed to ``predict``.
     """
 
-    def __init__(self, model: Any, vecnormalize: Any = None, *, deterministic: bool = True):
+    def __init__(
+        self,
+        model: Any,
+        vecnormalize: Any = None,
+        *,
+        deterministic: bool = True,
+        plan: Any = None,
+    ):
         if not callable(getattr(model, "predict", None)):
             raise BaselineError(f"SB3Policy needs a model with predict(), got {type(model)}")
         self.model, self.vecnormalize, self.deterministic = model, vecnormalize, deterministic
         self.context = PolicyContext()
+        self.plan = plan  # a PlanTracker when the model reads the plan observation
+        self._plan_started = False
 
     @classmethod
     def load(cls, path: str, algo: str = "PPO", vecnormalize_path: str | None = None) -> SB3Policy:
@@ -60,12 +70,25 @@ class SB3Policy:
         return policy
 
     def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
-        """Start an episode (a feed-forward SB3 model keeps no episode state)."""
+        """Start an episode (a feed-forward SB3 model keeps no episode state).
+
+        A model with the plan observation builds its field on the first ``act`` (it needs
+        ``context.prior_map``).
+        """
         self.context = context if context is not None else PolicyContext()
+        self._plan_started = False
 
     def act(self, observation: Observation) -> npt.NDArray[np.float32]:
         """``predict`` on the (normalised) observation, clipped to [−1, 1] float32 (2,)."""
         obs: Any = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
+        if self.plan is not None:
+            if not self._plan_started:
+                try:
+                    self.plan.start(self.context.prior_map, observation)
+                except CorobotError as exc:
+                    raise BaselineError(str(exc)) from exc
+                self._plan_started = True
+            obs["plan"] = self.plan.features(observation)[0]
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
@@ -82,13 +105,27 @@ def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -
     a model made for another observation layout raises
     :class:`~corobot_env.baselines.rl.errors.LayoutMismatchError` saying what differs.
     """
+    from corobot_env.baselines.rl.config import TrainConfig
+
     ckpt = checkpoints.read_checkpoint(path, algo)
+    config = TrainConfig.from_dict(ckpt.meta["config"], where=f"sidecar of {ckpt.model_path}")
+    plan = None
+    spaces = None
+    if config.plan.enabled:
+        from corobot_env.baselines.rl.plan_obs import PlanTracker, with_plan
+
+        plan = PlanTracker(config.plan)
     if env is not None:
-        current = env_layout(env, features=ckpt.layout.get("features"))
+        obs_space = with_plan(env.observation_space) if plan is not None else env.observation_space
+        beams = getattr(getattr(env, "unwrapped", env), "beam_angles", None)
+        current = layout_of(obs_space, beam_angles_rad=beams, features=ckpt.layout.get("features"))
         check_layout(ckpt.layout, current, f"checkpoint {ckpt.model_path}")
+        spaces = (obs_space, env.action_space)
+    elif plan is not None:
+        obs_space, act_space = checkpoints.default_spaces()
+        spaces = (with_plan(obs_space), act_space)
     stats = load_stats(ckpt.vecnormalize_path) if ckpt.vecnormalize_path else None
-    spaces = (env.observation_space, env.action_space) if env is not None else None
     model = checkpoints.load_model(ckpt, spaces=spaces)
-    policy = SB3Policy(model, stats)
+    policy = SB3Policy(model, stats, plan=plan)
     policy.checkpoint = ckpt  # type: ignore[attr-defined]
     return policy
