@@ -91,11 +91,54 @@ class SB3Policy:
             obs["plan"] = self.plan.features(observation)[0]
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs)
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        fast = _mean_action_net(self.model) if self.deterministic else None
+        if fast is not None:
+            action = fast(obs)
+        else:
+            action, _ = self.model.predict(obs, deterministic=self.deterministic)
         action = np.asarray(action, dtype=np.float32).reshape(-1)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise BaselineError(f"the SB3 model returned action {action!r}; expected 2 finite")
         return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def _mean_action_net(model: Any) -> Any:
+    """``obs → deterministic action`` straight through an SB3 actor-critic's networks, or None.
+
+    ``predict`` spends most of each call on checks and conversions of one observation (about
+    3 ms for the ~2,200 floats); the deterministic action of a PPO Gaussian or gSDE policy
+    without squashing is the action net's mean on the actor's latent, one forward pass
+    under ``no_grad`` (the same numbers, ``test_the_fast_forward_equals_predict``).
+    """
+    cached = getattr(model, "_corobot_fast", None)
+    if cached is not None:
+        return cached or None
+    policy: Any = getattr(model, "policy", None)
+    ok = (
+        policy is not None
+        and all(hasattr(policy, a) for a in ("mlp_extractor", "action_net", "extract_features"))
+        and not getattr(policy, "squash_output", True)
+    )
+    fn: Any = False
+    if ok:  # the model's own networks, so a policy class without these falls back to predict
+        import torch
+        from stable_baselines3.common.preprocessing import preprocess_obs
+
+        features = getattr(policy, "pi_features_extractor", None) or policy.features_extractor
+        space, norm = policy.observation_space, policy.normalize_images
+
+        def fn(obs: dict[str, np.ndarray]) -> np.ndarray:
+            with torch.no_grad():
+                t = {
+                    k: torch.as_tensor(np.asarray(v, dtype=np.float32)[None])
+                    for k, v in obs.items()
+                }
+                feats = features(preprocess_obs(t, space, normalize_images=norm))
+                mean = policy.action_net(policy.mlp_extractor.forward_actor(feats))
+            return np.asarray(mean.numpy()[0])
+
+    model._corobot_fast = fn
+    return fn or None
 
 
 def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -> Any:

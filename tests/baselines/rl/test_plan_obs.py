@@ -109,3 +109,27 @@ def test_a_plan_model_trains_and_drives_the_env_through_sb3policy(
     assert run.steps >= 1
     with pytest.raises(BaselineError, match="prior map"):
         run_episode(env, policy, scenario, seed=0, map_access="online")
+
+
+@pytest.mark.parametrize("use_sde", [False, True])
+def test_the_fast_forward_equals_predict(make_config: Any, tmp_path: Path, use_sde: bool) -> None:
+    import gymnasium as gym
+
+    from corobot_env.baselines.rl.envs import load_suite
+    from corobot_env.baselines.rl.sb3_policy import _mean_action_net, load_policy
+    from corobot_env.baselines.rl.train import train
+
+    cfg = make_config(timesteps=128, ppo={"n_steps": 64, "use_sde": use_sde, "net_arch": [16]})
+    result = train(cfg, tmp_path / "run")
+    env = gym.make("Corobot-RHC-v0", world=load_suite(cfg.suite).world)
+    policy = load_policy(result.model_path, "ppo", env=env)
+    fast = _mean_action_net(policy.model)
+    assert fast is not None
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):
+        o = policy.vecnormalize.normalize_obs(
+            {k: np.asarray(v, np.float32) for k, v in obs.items()}
+        )
+        slow, _ = policy.model.predict(o, deterministic=True)
+        assert np.allclose(np.clip(fast(o), -1, 1), slow, atol=1e-6)
+        obs, *_ = env.step(policy.act(obs))
