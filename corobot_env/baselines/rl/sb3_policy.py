@@ -105,10 +105,11 @@ class SB3Policy:
 def _mean_action_net(model: Any) -> Any:
     """``obs → deterministic action`` straight through an SB3 actor-critic's networks, or None.
 
-    ``predict`` spends most of each call on checks and conversions of one observation (about
-    3 ms for the ~2,200 floats); the deterministic action of a PPO Gaussian or gSDE policy
-    without squashing is the action net's mean on the actor's latent, one forward pass
-    under ``no_grad`` (the same numbers, ``test_the_fast_forward_equals_predict``).
+    ``predict`` spends most of each call on checks and conversions of one observation; the
+    deterministic action of a PPO Gaussian or gSDE policy without squashing is the action net's
+    mean on the actor's latent, one forward pass under ``no_grad`` (the same numbers,
+    ``test_the_fast_forward_equals_predict``): 0.21 instead of 0.53 ms CPU per call for
+    ``ppo-campus-easy`` (``benchmarks/bench_rl_eval.py --act-only``, load ~19).
     """
     cached = getattr(model, "_corobot_fast", None)
     if cached is not None:
