@@ -44,6 +44,7 @@ sys.exit(r('$RUN/eval-corpus-hard') <= r('$RUN/eval-old'))"; then
   fi
 fi
 for ext in zip vecnormalize.npz; do cp "$SRC.$ext" "$DEST/$NAME.$ext"; done
+"$PY" -m corobot_env.baselines.rl.compact "$DEST/$NAME.zip"  # weights only: no Adam moments
 "$PY" -c "import json,sys,datetime as d; m=json.load(open('$SRC.json')); \
 m['shipped_at']=d.datetime.now(d.timezone.utc).strftime('%Y-%m-%dT%H:%M:%SZ'); \
 open('$DEST/$NAME.json','w').write(json.dumps(m, indent=1)+'\n')"

@@ -133,3 +133,23 @@ def test_the_fast_forward_equals_predict(make_config: Any, tmp_path: Path, use_s
         slow, _ = policy.model.predict(o, deterministic=True)
         assert np.allclose(np.clip(fast(o), -1, 1), slow, atol=1e-6)
         obs, *_ = env.step(policy.act(obs))
+
+
+def test_a_compacted_model_acts_as_before(make_config: Any, tmp_path: Path) -> None:
+    import gymnasium as gym
+
+    from corobot_env.baselines.rl.compact import strip_optimizer
+    from corobot_env.baselines.rl.envs import load_suite
+    from corobot_env.baselines.rl.sb3_policy import load_policy
+    from corobot_env.baselines.rl.train import train
+
+    cfg = make_config(timesteps=128, ppo={"n_steps": 64, "net_arch": [64, 64]})
+    model = train(cfg, tmp_path / "run").model_path
+    env = gym.make("Corobot-RHC-v0", world=load_suite(cfg.suite).world)
+    obs, _ = env.reset(seed=0)
+    before = load_policy(model, "ppo", env=env).act(obs)
+    size0, size1 = strip_optimizer(model)
+    assert size1 < 0.6 * size0
+    assert np.array_equal(load_policy(model, "ppo", env=env).act(obs), before)
+    with pytest.raises(RLError, match="not a model zip"):
+        strip_optimizer(model.with_suffix(".json"))

@@ -11,7 +11,7 @@ import pytest
 
 import corobot_env  # noqa: F401
 from corobot_env.baselines.rl.checkpoints import shipped_policies, shipped_policy_path, stem_of
-from corobot_env.baselines.rl.layout import digest, env_layout
+from corobot_env.baselines.rl.layout import digest, env_layout, layout_of
 from corobot_env.baselines.rl.sb3_policy import load_policy
 
 SHIPPED = shipped_policies("ppo")
@@ -41,9 +41,22 @@ def test_shipped_policy_matches_this_env_and_drives_it(model: Path) -> None:
     env = gym.make("Corobot-RHC-v0", world="small-test")
     policy = load_policy(model, "ppo", env=env)  # raises on another layout
     side = policy.checkpoint.meta
-    assert side["layout_digest"] == digest(env_layout(env, features=side["layout"]["features"]))
+    feats = side["layout"]["features"]
+    if policy.plan is None:
+        assert side["layout_digest"] == digest(env_layout(env, features=feats))
+        context = None
+    else:  # the plan observation: the env's keys + "plan", built from the prior map
+        from corobot_env.baselines.rl.plan_obs import with_plan
+        from corobot_env.evaluation.episode import policy_context
+
+        space = with_plan(env.observation_space)
+        beams = env.unwrapped.beam_angles
+        assert side["layout_digest"] == digest(
+            layout_of(space, beam_angles_rad=beams, features=feats)
+        )
+        context = policy_context(env, None, "prior")
     obs, _ = env.reset(seed=0)
-    policy.reset(seed=0)
+    policy.reset(seed=0, context=context)
     for _ in range(3):
         a = policy.act(obs)
         assert a.shape == (2,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1.0)
