@@ -204,29 +204,100 @@ def profile_single(world: str, steps: int) -> None:
     pstats.Stats(prof).sort_stats("tottime").print_stats(15)
 
 
-def breakdown(world: str, steps: int) -> dict[str, float]:
-    """CPU µs per step of the whole env, then with parts stubbed out one after another.
+def breakdown(world: str, n: int, steps: int) -> dict[str, float]:
+    """CPU µs per env-step of each phase of an n-robot batched step (bench-only wrapping).
 
-    First the LIDAR cast and its noise, then the contacts of the env's
-    :class:`~corobot_env.envs.batch.RobotBatch` are replaced by no-ops (bench-only
-    monkeypatching), so the differences are what each part costs; the rest is the draws, the
-    kinematics + sensors + EKF kernel, rewards, observation and the wrappers.
+    The phases are timed with ``time.process_time`` around the calls a vector-env step makes:
+    the fused kernel (:func:`corobot_env.envs.batch._step_world`: kinematics, sensors, EKF,
+    cast, scan noise, free space, contact rejection, rewards), the exact contact test, action
+    checks, observation and info assembly, autoresets; "draws + Python" is the rest of
+    ``RobotBatch.step`` (the per-robot generator calls). The cast's share of the kernel is
+    measured by casting the step's scan poses again with the same serial kernel
+    (``lidar_boundary.trace_poses``); "kernel without cast" is the difference. The batch runs
+    its one-thread kernel here, so the two are comparable (CPU time, not wall time).
     """
-    env = gym.make("Corobot-RHC-v0", world=world)
-    env.reset(seed=0)
-    batch = env.unwrapped._batch  # type: ignore[attr-defined]
-    actions = np.random.default_rng(4).uniform(-1, 1, (steps, 2)).astype(np.float32)
-    _run_single(env, actions[:200])
+    import corobot_env.envs.batch as batch_mod
+    import corobot_env.envs.vector as vector_mod
+    from corobot_env.envs.lidar import _body_dirs
+    from corobot_env.envs.lidar_boundary import _trace_serial, boundary_index
 
-    def cpu_us() -> float:
-        return 1e6 / _run_single(env, actions)[2]
+    venv = gym.make_vec(
+        "Corobot-RHC-v0", num_envs=n, vectorization_mode="vector_entry_point", world=world
+    )
+    venv.reset(seed=0)
+    env: Any = venv.unwrapped if hasattr(venv, "unwrapped") else venv
+    b = env._batch
+    batch_mod.PARALLEL_MIN_ROBOTS = n + 1  # the one-thread kernel (bench-only)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        venv.step(rng.uniform(-1, 1, (n, 2)))
+    spent: dict[str, float] = {}
 
-    out = {"full": cpu_us()}
-    batch._scan_all = lambda parallel: None
-    out["without lidar"] = cpu_us()
-    batch._contacts = lambda: None
-    out["without lidar, contacts"] = cpu_us()
-    return out
+    def timed(owner: Any, name: str, key: str) -> None:
+        fn = getattr(owner, name)
+
+        def wrapper(*a: Any, **k: Any) -> Any:
+            c0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[key] = spent.get(key, 0.0) + time.process_time() - c0
+
+        setattr(owner, name, wrapper)
+
+    for name in ("_step_parallel", "_step_serial"):
+        timed(batch_mod, name, "fused kernel")
+    timed(b, "_collisions", "exact contacts")
+    timed(b, "step", "RobotBatch.step")
+    timed(vector_mod, "check_actions", "action checks")
+    timed(env, "_observations", "observations")
+    timed(env, "_infos", "infos")
+    timed(env, "_reset_robot", "autoresets")
+    lidar = env.config.lidar
+    g = b.worlds[0].truth
+    ix = boundary_index(g)
+    cast = 0.0
+    c0 = time.process_time()
+    for a in rng.uniform(-1, 1, (steps, n, 2)):
+        venv.step(a)
+        due = np.flatnonzero(b._scan_due)
+        out = np.empty((due.size, lidar.n_beams))
+        t0 = time.process_time()
+        _trace_serial(
+            b._scan_at[due],
+            lidar.mount_x_m,
+            lidar.mount_y_m,
+            lidar.mount_yaw_rad,
+            float(g.origin_ne[0]),
+            float(g.origin_ne[1]),
+            _body_dirs(lidar),
+            lidar.angle_min_rad,
+            lidar.angle_increment_rad,
+            g.resolution_m,
+            lidar.range_max_m,
+            ix.starts,
+            ix.cells,
+            ix.centres,
+            ix.tiles_n,
+            ix.tiles_e,
+            ix.occupied,
+            out,
+        )
+        cast += time.process_time() - t0
+    total = time.process_time() - c0 - cast
+    per = 1e6 / (steps * n)
+    out_us = {"whole step": total * per}
+    for k, v in spent.items():
+        out_us[k] = v * per
+    out_us["  of which the cast"] = cast * per
+    out_us["  kernel without cast"] = (spent.get("fused kernel", 0.0) - cast) * per
+    inner = spent.get("fused kernel", 0.0) + spent.get("exact contacts", 0.0)
+    out_us["draws + Python in RobotBatch.step"] = (spent.get("RobotBatch.step", 0.0) - inner) * per
+    out_us["vector env rest"] = (total - spent.get("RobotBatch.step", 0.0)) * per - sum(
+        out_us.get(k, 0.0) for k in ("action checks", "observations", "infos", "autoresets")
+    )
+    out_us.pop("RobotBatch.step", None)
+    return out_us
 
 
 def _child_batched(n: int, world: str, env_steps: int) -> dict[str, Any]:
@@ -433,7 +504,11 @@ def main() -> None:
     p.add_argument("--irsim-toy-steps", type=int, default=500)
     p.add_argument("--no-vector", action="store_true")
     p.add_argument("--profile", action="store_true", help="cProfile of the first world")
-    p.add_argument("--breakdown", action="store_true", help="CPU µs per step by part")
+    p.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="CPU µs per env-step of each phase of a ×64 batched step",
+    )
     p.add_argument("--write-irsim-map", action="store_true")
     p.add_argument("--batched", nargs="*", type=int, default=[8, 64, 256], help="batch sizes")
     p.add_argument("--batched-steps", type=int, default=6000, help="env steps per batch size")
@@ -487,10 +562,10 @@ def main() -> None:
     out["load_avg_after"] = os.getloadavg()
     print(f"load average after {out['load_avg_after']}")
     if args.breakdown:
-        for world in args.worlds:
-            parts = out.setdefault("breakdown_cpu_us", {})[world] = breakdown(world, args.steps)
-            for name, us in parts.items():
-                print(f"breakdown    {world:16s} {name:40s} {us:6.0f} µs CPU per step")
+        world = args.worlds[-1]
+        parts = out["breakdown_cpu_us"] = breakdown(world, 64, max(20, args.batched_steps // 64))
+        for name, us in parts.items():
+            print(f"breakdown ×64 {world:16s} {name:36s} {us:7.1f} CPU-µs per env-step")
     if args.profile:
         profile_single(args.worlds[0], args.steps)
     if args.json:

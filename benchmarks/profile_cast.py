@@ -1,11 +1,11 @@
-"""Work counts per 1081-beam scan of the boundary-cell cast (where its time goes).
+"""Work counts per 1081-beam scan of the boundary-run cast (where its time goes).
 
 Run: ``python benchmarks/profile_cast.py [--world freiburg-campus] [--poses 6]``. Runs the
 cast's Python source (numba's JIT disabled, so its helpers can be wrapped with counters) on
 the first poses of ``bench_env.py``'s cast poses and prints, per scan: tiles visited, tiles
-given an occlusion test and the beams it read, tiles projected, cells projected, per-cell beam
+given an occlusion test and the beams it read, tiles projected, runs projected, per-run beam
 spans handed to the slab test and their beams, and the beams actually slab-tested (not
-already nearer than the cell). Counts, not times: the
+already nearer than the run). Counts, not times: the
 per-item cost comes from ``bench_env.py``'s CPU-µs per scan divided by them.
 """
 
@@ -61,11 +61,11 @@ def main() -> None:
 
     def polar(cn: np.ndarray, *a: Any) -> None:
         counts["tiles projected"] += 1
-        counts["cells projected"] += cn.shape[0]
+        counts["runs projected"] += cn.shape[0]
 
     def slabs(*a: Any) -> None:
-        near, b0, b1, out = a[5], a[7], a[8], a[10]
-        counts["cell beam spans"] += 1
+        near, b0, b1, out = a[6], a[8], a[9], a[11]  # _slabs(i, j, j1, on, oe, res, near, …)
+        counts["run beam spans"] += 1
         counts["beams in the spans"] += max(b1 - b0, 0)
         counts["beams slab-tested"] += int(np.sum(out[b0:b1] > near))
 

@@ -7,20 +7,23 @@ env (:class:`~corobot_env.envs.corobot_rhc.CorobotRHCEnv`) is a batch of one, th
 as a batch of one, so a robot's episode does not depend on the rest of the batch.
 
 What one :meth:`RobotBatch.step` does, and how it runs (the only per-robot Python is one
-generator call per robot):
+generator call per robot, and the exact contact test where the distance field cannot clear the
+footprint):
 
 1. the draws: every robot fills its row of a (N, K) buffer with the standard normals its step
    needs, in one ``rng.standard_normal(out=...)`` call (layout below);
-2. one numba call over the batch, spread over the cores (``prange``; :func:`_advance`): action
-   → wheel speeds, wheel limits, exact ICC arc; encoders, INS and GPS at their own rates and the
-   causal EKF fed in time order (the shared arithmetic of :mod:`.sensors` and the kernels of
-   :mod:`corobot_env.fusion.estimator`); the pose of the scan the LIDAR finished in the step;
-3. the UTM-30LX cast (exact first hits): one numba call per world over its robots
-   (:func:`~corobot_env.envs.lidar_boundary.trace_poses`), then range noise and validity (one
-   numba call, :func:`_noise_scans`, :func:`~corobot_env.envs.lidar.finish_ranges`);
-4. footprint contacts: the distance-field rejection vectorised over each world's robots, the
-   exact SAT + pymunk contact only for robots that fail it;
-5. free space, distance to the goal, reward terms, termination: NumPy over the batch.
+2. one numba call per world over its robots, spread over the cores (``prange``;
+   :func:`_step_world`), each iteration one robot's whole step: action → wheel speeds, wheel
+   limits, exact ICC arc; encoders, INS and GPS at their own rates and the causal EKF fed in
+   time order (the shared arithmetic of :mod:`.sensors` and the kernels of
+   :mod:`corobot_env.fusion.estimator`); the UTM-30LX cast of the scan the LIDAR finished in
+   the step at its pose on the arc (exact first hits,
+   :func:`~corobot_env.envs.lidar_boundary.trace_boundary`), range noise and validity
+   (:func:`~corobot_env.envs.lidar.finish_ranges`) into the float32 scan buffers; the
+   free-space test and the distance-field rejection of footprint contacts; the distance to the
+   goal, the reward terms and the reward;
+3. for the robots the rejection did not clear (rare: next to an obstacle), the exact SAT +
+   pymunk contact; a collision fixes up that robot's flags, terms and reward.
 
 Draws of one step, in this order (a row of the buffer): 2 normals for the wheel slip, then per
 sensor sample in time order (INS first at equal times) 2 for an INS sample (bias walk, yaw
@@ -45,7 +48,12 @@ from corobot_env.envs.contacts import check_contact
 from corobot_env.envs.errors import EnvError
 from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.envs.lidar import _body_dirs, _origins, _trace, finish_params, finish_ranges
-from corobot_env.envs.lidar_boundary import HAVE_NUMBA, serial_and_parallel
+from corobot_env.envs.lidar_boundary import (
+    HAVE_NUMBA,
+    boundary_index,
+    serial_and_parallel,
+    trace_boundary,
+)
 from corobot_env.envs.rewards import TERMS
 from corobot_env.envs.sensors import (
     GpsSim,
@@ -170,7 +178,8 @@ def _draw_counts(
         out[k] = count
 
 
-def _advance(
+def _advance_one(
+    k: int,
     actions: F64,
     prm: F64,
     model: F64,
@@ -193,7 +202,7 @@ def _advance(
     scan_due: npt.NDArray[np.bool_],
     zoff: I64,
 ) -> None:
-    """One control period of every robot (row ``k``), in place (module docstring, step 2).
+    """One control period of robot ``k`` (row ``k``), in place (module docstring, step 2).
 
     Wheel limits (:func:`~corobot_env.envs.kinematics.apply_wheel_limits`' arithmetic: project
     the command onto the feasible set, rate-limit from the previous wheel speeds, project
@@ -202,49 +211,48 @@ def _advance(
     ``scan_due``) and the offset of its noise draws in ``z[k]`` (``zoff``).
     """
     vmax, dmax, accel, track, dt = prm[_VMAX], prm[_DMAX], prm[_ACCEL], prm[_TRACK], prm[_DT]
-    for k in _prange(actions.shape[0]):
-        tl, tr = _project(actions[k, 0] * vmax, actions[k, 1] * vmax, vmax, dmax)
-        pl, pr = wheels[k, 0], wheels[k, 1]
-        ol = pl + min(max(tl - pl, -accel), accel)
-        orr = pr + min(max(tr - pr, -accel), accel)
-        vl, vr = _project(ol, orr, vmax, dmax)
-        wheels[k, 0], wheels[k, 1] = vl, vr
-        n0, e0, psi0 = pose[k, 0], pose[k, 1], pose[k, 2]
-        pose[k, 0], pose[k, 1], pose[k, 2] = _arc(n0, e0, psi0, vl, vr, dt, track)
-        t0 = t_ns[k]
-        t1 = t0 + period_ns
-        c = _sense(
-            k,
-            prm,
-            model,
-            z[k],
-            n0,
-            e0,
-            psi0,
-            vl,
-            vr,
-            t0,
-            t1,
-            travel,
-            counts,
-            ins_bias,
-            ins_t,
-            gps_err,
-            gps_t,
-            ekf_x[k],
-            ekf_P[k],
-            ekf_t,
+    tl, tr = _project(actions[k, 0] * vmax, actions[k, 1] * vmax, vmax, dmax)
+    pl, pr = wheels[k, 0], wheels[k, 1]
+    ol = pl + min(max(tl - pl, -accel), accel)
+    orr = pr + min(max(tr - pr, -accel), accel)
+    vl, vr = _project(ol, orr, vmax, dmax)
+    wheels[k, 0], wheels[k, 1] = vl, vr
+    n0, e0, psi0 = pose[k, 0], pose[k, 1], pose[k, 2]
+    pose[k, 0], pose[k, 1], pose[k, 2] = _arc(n0, e0, psi0, vl, vr, dt, track)
+    t0 = t_ns[k]
+    t1 = t0 + period_ns
+    c = _sense(
+        k,
+        prm,
+        model,
+        z[k],
+        n0,
+        e0,
+        psi0,
+        vl,
+        vr,
+        t0,
+        t1,
+        travel,
+        counts,
+        ins_bias,
+        ins_t,
+        gps_err,
+        gps_t,
+        ekf_x[k],
+        ekf_P[k],
+        ekf_t,
+    )
+    t_ns[k] = t1
+    tick = (t1 // scan_ns) * scan_ns
+    scan_due[k] = tick > t0
+    zoff[k] = c
+    if tick == t1:
+        scan_at[k, 0], scan_at[k, 1], scan_at[k, 2] = pose[k, 0], pose[k, 1], pose[k, 2]
+    elif tick > t0:  # the scan ended inside the step: its pose on the arc
+        scan_at[k, 0], scan_at[k, 1], scan_at[k, 2] = _arc(
+            n0, e0, psi0, vl, vr, (tick - t0) * 1e-9, track
         )
-        t_ns[k] = t1
-        tick = (t1 // scan_ns) * scan_ns
-        scan_due[k] = tick > t0
-        zoff[k] = c
-        if tick == t1:
-            scan_at[k, 0], scan_at[k, 1], scan_at[k, 2] = pose[k, 0], pose[k, 1], pose[k, 2]
-        elif tick > t0:  # the scan ended inside the step: its pose on the arc
-            scan_at[k, 0], scan_at[k, 1], scan_at[k, 2] = _arc(
-                n0, e0, psi0, vl, vr, (tick - t0) * 1e-9, track
-            )
 
 
 def _sense(
@@ -352,42 +360,188 @@ def _noise_scans(
     scan: F32,
     valid: F32,
 ) -> None:
-    """Range noise and validity of the scans ``exact[k]`` of robots ``rows[k]``, in place.
+    """Range noise and validity of the scans ``exact[k]`` of robots ``rows[k]``, in place."""
+    for k in _prange(rows.shape[0]):
+        _noise_one(rows[k], exact[k], z, zoff, fin, noise, drop, scan, valid)
 
-    :func:`~corobot_env.envs.lidar.finish_ranges` with robot ``rows[k]``'s draws from
-    ``z[rows[k], zoff[rows[k]]:]`` (noise, then dropouts through the normal's CDF).
+
+def _noise_one(
+    i: int,
+    exact: F64,
+    z: F64,
+    zoff: I64,
+    fin: F64,
+    noise: bool,
+    drop: bool,
+    scan: F32,
+    valid: F32,
+) -> None:
+    """Range noise and validity of robot ``i``'s exact scan ``exact`` (B,), into its rows.
+
+    :func:`~corobot_env.envs.lidar.finish_ranges` with robot ``i``'s draws from
+    ``z[i, zoff[i]:]`` (noise, then dropouts through the normal's CDF).
     """
-    n_beams = exact.shape[1]
+    n_beams = exact.shape[0]
+    off = zoff[i]
+    zn = z[i, off : off + n_beams]
+    u = np.empty(n_beams if drop else 0)
+    if drop:
+        off_u = off + (n_beams if noise else 0)
+        for b in range(n_beams):
+            u[b] = 0.5 * math.erfc(-z[i, off_u + b] * _SQRT_HALF)
+    r = np.empty(n_beams)
+    ok = np.empty(n_beams, dtype=np.bool_)
+    finish_ranges(
+        exact, zn, u, fin[0], fin[1], fin[2], fin[3], fin[4], fin[5], fin[6], noise, drop, r, ok
+    )
+    for b in range(n_beams):
+        scan[i, b] = r[b]
+        valid[i, b] = 1.0 if ok[b] else 0.0
+
+
+# Scalars of the fused step (:func:`_step_world`), one float64 vector.
+_MX, _MY, _MYAW, _AMIN, _AINC, _TMAX, _ON0, _OE0, _RES, _TOL, _RADIUS = range(11)
+_W0 = 11  # the reward weights, in TERMS order, follow
+_N_WORLD = _W0 + len(TERMS)
+
+
+def _step_world(
+    rows: npt.NDArray[np.intp],
+    actions: F64,
+    prm: F64,
+    model: F64,
+    period_ns: int,
+    scan_ns: int,
+    z: F64,
+    wheels: F64,
+    pose: F64,
+    t_ns: I64,
+    travel: F64,
+    counts: I64,
+    ins_bias: F64,
+    ins_t: I64,
+    gps_err: F64,
+    gps_t: I64,
+    ekf_x: F64,
+    ekf_P: F64,
+    ekf_t: I64,
+    scan_at: F64,
+    scan_due: npt.NDArray[np.bool_],
+    zoff: I64,
+    wprm: F64,
+    body: F64,
+    fin: F64,
+    noise: bool,
+    drop: bool,
+    starts: I64,
+    cells: npt.NDArray[np.int32],
+    centres: F64,
+    tiles_n: int,
+    tiles_e: int,
+    occupied: npt.NDArray[np.bool_],
+    dist: F32,
+    free: npt.NDArray[np.bool_],
+    goal: F64,
+    distance: F64,
+    scan: F32,
+    valid: F32,
+    terms: F64,
+    reward: F64,
+    reached: npt.NDArray[np.bool_],
+    left: npt.NDArray[np.bool_],
+    suspect: npt.NDArray[np.bool_],
+) -> None:
+    """The whole step of the robots ``rows`` of one world, one robot per loop iteration.
+
+    Per robot: :func:`_advance_one`; the scan it finished (the boundary-run cast
+    :func:`~corobot_env.envs.lidar_boundary.trace_boundary`, then :func:`_noise_one`); the
+    free-space test and the distance-field rejection of contacts (``suspect``: the footprint
+    may touch an obstacle, :meth:`RobotBatch.step` runs the exact test for those); the distance
+    to the goal, ``reached`` and the reward terms (``terms`` (5, N) in TERMS order) and reward
+    assuming no collision. Each iteration reads and writes only its robot's rows.
+    """
+    n_beams = body.shape[0]
+    h, w = occupied.shape
+    res = wprm[_RES]
     for k in _prange(rows.shape[0]):
         i = rows[k]
-        off = zoff[i]
-        zn = z[i, off : off + n_beams]
-        u = np.empty(n_beams if drop else 0)
-        if drop:
-            off_u = off + (n_beams if noise else 0)
-            for b in range(n_beams):
-                u[b] = 0.5 * math.erfc(-z[i, off_u + b] * _SQRT_HALF)
-        r = np.empty(n_beams)
-        ok = np.empty(n_beams, dtype=np.bool_)
-        finish_ranges(
-            exact[k],
-            zn,
-            u,
-            fin[0],
-            fin[1],
-            fin[2],
-            fin[3],
-            fin[4],
-            fin[5],
-            fin[6],
-            noise,
-            drop,
-            r,
-            ok,
+        _advance_one(
+            i,
+            actions,
+            prm,
+            model,
+            period_ns,
+            scan_ns,
+            z,
+            wheels,
+            pose,
+            t_ns,
+            travel,
+            counts,
+            ins_bias,
+            ins_t,
+            gps_err,
+            gps_t,
+            ekf_x,
+            ekf_P,
+            ekf_t,
+            scan_at,
+            scan_due,
+            zoff,
         )
-        for b in range(n_beams):
-            scan[i, b] = r[b]
-            valid[i, b] = 1.0 if ok[b] else 0.0
+        if scan_due[i]:
+            yaw = scan_at[i, 2]
+            c, sn = math.cos(yaw), math.sin(yaw)
+            mx, my = wprm[_MX], wprm[_MY]
+            on = scan_at[i, 0] + c * mx - sn * my - wprm[_ON0]
+            oe = scan_at[i, 1] + sn * mx + c * my - wprm[_OE0]
+            exact = np.empty(n_beams)
+            dirs = np.empty((n_beams, 4))
+            trace_boundary(
+                on,
+                oe,
+                c,
+                sn,
+                body,
+                yaw + wprm[_MYAW],
+                wprm[_AMIN],
+                wprm[_AINC],
+                res,
+                wprm[_TMAX],
+                starts,
+                cells,
+                centres,
+                tiles_n,
+                tiles_e,
+                occupied,
+                dirs,
+                exact,
+            )
+            _noise_one(i, exact, z, zoff, fin, noise, drop, scan, valid)
+        # free space and the contact rejection (RobotBatch._contacts' arithmetic)
+        fi = math.floor((pose[i, 0] - wprm[_ON0]) / res)
+        fj = math.floor((pose[i, 1] - wprm[_OE0]) / res)
+        inside = 0 <= fi < h and 0 <= fj < w
+        ic, jc = min(max(fi, 0), h - 1), min(max(fj, 0), w - 1)
+        left[i] = not (inside and free[ic, jc])
+        off_n = pose[i, 0] - wprm[_ON0] - (ic + 0.5) * res
+        off_e = pose[i, 1] - wprm[_OE0] - (jc + 0.5) * res
+        off = math.hypot(off_n, off_e)
+        suspect[i] = not (dist[ic, jc] - off - res * _SQRT_HALF > wprm[_RADIUS])
+        prev = distance[i]
+        d = math.hypot(goal[i, 0] - pose[i, 0], goal[i, 1] - pose[i, 1])
+        distance[i] = d
+        reached[i] = d <= wprm[_TOL]
+        a0, a1 = actions[i, 0], actions[i, 1]
+        terms[0, i] = prev - d
+        terms[1, i] = 1.0 if reached[i] else 0.0
+        terms[2, i] = 0.0
+        terms[3, i] = prm[_DT]
+        terms[4, i] = (a0 * a0 + a1 * a1) / 2.0
+        r = 0.0
+        for m in range(terms.shape[0]):
+            r += wprm[_W0 + m] * terms[m, i]
+        reward[i] = r
 
 
 _prange = range
@@ -401,8 +555,10 @@ if HAVE_NUMBA:
     _span = _jit(_span)
     _draw_counts = _jit(_draw_counts)
     _sense = _jit(_sense)
-_advance_serial, _advance = serial_and_parallel(_advance)
+    _advance_one = _jit(_advance_one)
+    _noise_one = _jit(_noise_one)
 _noise_serial, _noise_scans = serial_and_parallel(_noise_scans)
+_step_serial, _step_parallel = serial_and_parallel(_step_world)
 PARALLEL_MIN_ROBOTS = 4  # smaller batches run on one thread (no thread-pool wake-up)
 
 
@@ -436,7 +592,7 @@ class RobotBatch:
         self.config = config
         self.n = n
         self.worlds = list(worlds)
-        self._groups_cache: dict[int, tuple[World, npt.NDArray[np.intp]]] | None = None
+        self._groups_cache: list[tuple[World, npt.NDArray[np.intp], F64]] | None = None
         b = config.lidar.n_beams
         self.pose = np.zeros((n, 3))
         self.wheels = np.zeros((n, 2))
@@ -446,7 +602,7 @@ class RobotBatch:
         self.scan = np.zeros((n, b), dtype=np.float32)
         self.valid = np.zeros((n, b), dtype=np.float32)
         self.reward = np.zeros(n)
-        self.terms = {k: np.zeros(n) for k in TERMS}
+        self._terms = np.zeros((len(TERMS), n))  # rows in TERMS order; ``terms`` views them
         self.reached = np.zeros(n, dtype=bool)
         self.collided = np.zeros(n, dtype=bool)
         self.left = np.zeros(n, dtype=bool)
@@ -480,6 +636,8 @@ class RobotBatch:
         self._zoff = np.zeros(n, dtype=np.int64)
         self._scan_at = np.zeros((n, 3))
         self._scan_due = np.zeros(n, dtype=bool)
+        self._suspect = np.zeros(n, dtype=bool)
+        self._body = _body_dirs(lidar)
 
     def _kernel_params(self) -> F64:
         cfg = self.config
@@ -558,9 +716,10 @@ class RobotBatch:
     def step(self, actions: F64) -> None:
         """Advance every robot by one control period with ``actions`` (N, 2), clipped, finite.
 
-        Validate with :func:`check_actions` first: this method assumes good input.
+        Validate with :func:`check_actions` first: this method assumes good input. One
+        compiled call per world (:func:`_step_world`, over the cores for 4 robots or more),
+        then the exact contact test for the robots the distance field could not clear.
         """
-        cfg = self.config
         parallel = self.n >= PARALLEL_MIN_ROBOTS
         _draw_counts(
             self.t_ns, self._period_ns, self._prm, self._scan_ns, self._scan_draws, self._need
@@ -569,106 +728,120 @@ class RobotBatch:
         for i, (rng, k) in enumerate(zip(self.rngs, self._need.tolist(), strict=True)):
             assert rng is not None  # reset_robot ran (the envs check)
             rng.standard_normal(out=z[i, :k])
-        (_advance if parallel else _advance_serial)(
-            np.ascontiguousarray(actions, dtype=np.float64),
-            self._prm,
-            self._model,
-            self._period_ns,
-            self._scan_ns,
-            z,
-            self.wheels,
-            self.pose,
-            self.t_ns,
-            self.travel,
-            self.counts,
-            self.ins_bias,
-            self.ins_t,
-            self.gps_err,
-            self.gps_t,
-            self.ekf_x,
-            self.ekf_P,
-            self.ekf_t,
-            self._scan_at,
-            self._scan_due,
-            self._zoff,
-        )
-        self._scan_all(parallel)
-        self._contacts()
-        prev = self.distance
-        gap = self.goal - self.pose[:, :2]
-        self.distance = np.hypot(gap[:, 0], gap[:, 1])
-        self.reached = (self.distance <= cfg.goal_tolerance_m) & ~self.collided
-        t = self.terms
-        t["progress"] = prev - self.distance
-        t["goal"] = self.reached.astype(np.float64)
-        t["collision"] = self.collided.astype(np.float64)
-        t["time"] = np.full(self.n, self._prm[_DT])
-        t["effort"] = (actions[:, 0] * actions[:, 0] + actions[:, 1] * actions[:, 1]) / 2.0
-        w = cfg.reward
-        self.reward = sum((getattr(w, k) * t[k] for k in TERMS), start=np.zeros(self.n))
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        kernel = _step_parallel if parallel else _step_serial
+        for world, rows, wprm in self._groups():
+            g = world.truth
+            ix = boundary_index(g)
+            kernel(
+                rows,
+                a,
+                self._prm,
+                self._model,
+                self._period_ns,
+                self._scan_ns,
+                z,
+                self.wheels,
+                self.pose,
+                self.t_ns,
+                self.travel,
+                self.counts,
+                self.ins_bias,
+                self.ins_t,
+                self.gps_err,
+                self.gps_t,
+                self.ekf_x,
+                self.ekf_P,
+                self.ekf_t,
+                self._scan_at,
+                self._scan_due,
+                self._zoff,
+                wprm,
+                self._body,
+                self._fin,
+                self._noise,
+                self._drop,
+                ix.starts,
+                ix.cells,
+                ix.centres,
+                ix.tiles_n,
+                ix.tiles_e,
+                ix.occupied,
+                g.distance_m,
+                world.free,
+                self.goal,
+                self.distance,
+                self.scan,
+                self.valid,
+                self._terms,
+                self.reward,
+                self.reached,
+                self.left,
+                self._suspect,
+            )
+        self._collisions()
+
+    def _collisions(self) -> None:
+        """The exact footprint test (SAT + pymunk) for the robots the kernel flagged.
+
+        A collision sets ``collided`` and ``contact``, clears ``reached`` and the goal term,
+        sets the collision term and recomputes the reward (the kernel's sum, in TERMS order).
+        """
+        self.collided[:] = False
+        self.contact[:] = np.nan
+        suspects = np.flatnonzero(self._suspect)
+        if suspects.size == 0:
+            return
+        d: DiffDriveParams = self.config.drive
+        weights = [float(getattr(self.config.reward, k)) for k in TERMS]
+        t = self._terms
+        for i in suspects.tolist():
+            contact = check_contact(self.worlds[i].truth, self.pose[i], d)
+            if not contact.collided:
+                continue
+            self.collided[i] = True
+            self.contact[i] = contact.point_ne
+            self.reached[i] = False
+            t[TERMS.index("goal"), i] = 0.0
+            t[TERMS.index("collision"), i] = 1.0
+            r = 0.0
+            for m, w in enumerate(weights):
+                r += w * t[m, i]
+            self.reward[i] = r
+
+    @property
+    def terms(self) -> dict[str, F64]:
+        """Reward terms after the last step: name → (N,) view of the kernel's (5, N) rows."""
+        return {k: self._terms[m] for m, k in enumerate(TERMS)}
 
     @property
     def terminated(self) -> npt.NDArray[np.bool_]:
         """(N,) goal reached, collision or left the observed free space, after the last step."""
         return self.reached | self.collided | self.left
 
-    def _groups(self) -> dict[int, tuple[World, npt.NDArray[np.intp]]]:
-        """The robots of each world (by identity), cached until :meth:`set_world`."""
+    def _groups(self) -> list[tuple[World, npt.NDArray[np.intp], F64]]:
+        """Per world (by identity): its robots and the fused kernel's scalars (cached)."""
         if self._groups_cache is None:
             rows: dict[int, tuple[World, list[int]]] = {}
             for i, w in enumerate(self.worlds):
                 rows.setdefault(id(w), (w, []))[1].append(i)
-            self._groups_cache = {
-                key: (w, np.asarray(r, dtype=np.intp)) for key, (w, r) in rows.items()
-            }
+            self._groups_cache = [
+                (w, np.asarray(r, dtype=np.intp), self._world_params(w)) for w, r in rows.values()
+            ]
         return self._groups_cache
 
-    def _scan_all(self, parallel: bool) -> None:
-        """Cast the scans the LIDAR finished during the step (one kernel call per world)."""
-        noise = _noise_scans if parallel else _noise_serial
-        for world, rows in self._groups().values():
-            idx = rows[self._scan_due[rows]]
-            if idx.size == 0:
-                continue
-            exact = _trace(world.truth, self._scan_at[idx], self.config.lidar, "auto")
-            noise(
-                idx,
-                exact,
-                self._z,
-                self._zoff,
-                self._fin,
-                self._noise,
-                self._drop,
-                self.scan,
-                self.valid,
-            )
-
-    def _contacts(self) -> None:
-        """Collision flags, contact points and the free-space test for every robot."""
-        d: DiffDriveParams = self.config.drive
-        radius = d.footprint_radius_m
-        self.collided[:] = False
-        self.contact[:] = np.nan
-        for world, idx in self._groups().values():
-            g = world.truth
-            p = self.pose[idx]
-            h, w = g.shape
-            r = g.resolution_m
-            fi = np.floor((p[:, 0] - g.origin_ne[0]) / r)
-            fj = np.floor((p[:, 1] - g.origin_ne[1]) / r)
-            inside = (fi >= 0) & (fi < h) & (fj >= 0) & (fj < w)
-            i_c = np.clip(fi, 0, h - 1).astype(np.intp)
-            j_c = np.clip(fj, 0, w - 1).astype(np.intp)
-            self.left[idx] = ~(inside & world.free[i_c, j_c])
-            off_n = p[:, 0] - g.origin_ne[0] - (i_c + 0.5) * r
-            off = np.hypot(off_n, p[:, 1] - g.origin_ne[1] - (j_c + 0.5) * r)
-            clear = g.distance_m[i_c, j_c] - off - r * math.sqrt(0.5) > radius
-            for k in np.flatnonzero(~clear):
-                i = int(idx[k])
-                contact = check_contact(g, self.pose[i], d)
-                if contact.collided:
-                    self.collided[i] = True
-                    self.contact[i] = contact.point_ne
+    def _world_params(self, world: World) -> F64:
+        cfg, lidar, g = self.config, self.config.lidar, world.truth
+        wprm = np.zeros(_N_WORLD)
+        wprm[_MX], wprm[_MY], wprm[_MYAW] = lidar.mount_x_m, lidar.mount_y_m, lidar.mount_yaw_rad
+        wprm[_AMIN], wprm[_AINC] = lidar.angle_min_rad, lidar.angle_increment_rad
+        wprm[_TMAX] = lidar.range_max_m
+        wprm[_ON0], wprm[_OE0] = float(g.origin_ne[0]), float(g.origin_ne[1])
+        wprm[_RES] = g.resolution_m
+        wprm[_TOL], wprm[_RADIUS] = cfg.goal_tolerance_m, cfg.drive.footprint_radius_m
+        for m, k in enumerate(TERMS):
+            wprm[_W0 + m] = getattr(cfg.reward, k)
+        return wprm
 
     # -------------------------------------------------------------------------- info
     def info(self, i: int, *, stepped: bool) -> dict[str, Any]:

@@ -8,6 +8,7 @@ import pytest
 
 import corobot_env  # noqa: F401  (registers the env)
 from corobot_env.envs import EnvError
+from corobot_env.envs.rewards import RewardWeights, total_reward
 from corobot_env.envs.vector import CorobotVectorEnv
 
 KW = {"world": "small-test", "goal_distance_m": (0.6, 2.0)}
@@ -49,12 +50,19 @@ def test_batch_equals_single_envs_over_a_rollout() -> None:
         _same_info(venv.robot_info(infos, i), info)
     actions = np.random.default_rng(0).uniform(-1, 1, (150, n, 2)).astype(np.float32)
     actions[:, :, :] += [0.6, 0.6]  # mostly forward: reaches goals and walls
-    ended = 0
+    ended = collided = 0
     for a in np.clip(actions, -1, 1):
         obs, rew, term, trunc, infos = venv.step(a)
         for i, env in enumerate(singles):
             o, r, te, tr, info = env.step(a[i])
             assert (rew[i], term[i], trunc[i]) == (r, te, tr)
+            # the kernel's reward is the reference weighted sum of its terms
+            assert r == pytest.approx(
+                total_reward(info["reward_terms"], RewardWeights()), abs=1e-12
+            )
+            if info["collision"]:
+                collided += 1
+                assert info["reward_terms"]["collision"] == 1.0 and not info["is_success"]
             if te or tr:
                 ended += 1
                 assert infos["_final_obs"][i]
@@ -65,6 +73,7 @@ def test_batch_equals_single_envs_over_a_rollout() -> None:
             for k in o:
                 np.testing.assert_array_equal(obs[k][i], o[k])
     assert ended >= n  # the rollout crossed episode ends (autoreset tested)
+    assert collided >= 1  # the exact-contact fix-up after the kernel ran
 
 
 def test_same_seeds_give_bit_identical_rollouts() -> None:
