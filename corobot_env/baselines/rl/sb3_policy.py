@@ -15,8 +15,9 @@ import numpy.typing as npt
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.policy import Observation, PolicyContext
 from corobot_env.baselines.rl import checkpoints
-from corobot_env.baselines.rl.layout import check_layout, env_layout
+from corobot_env.baselines.rl.layout import check_layout, layout_of
 from corobot_env.baselines.rl.obs_stats import load_stats
+from corobot_env.core.errors import CorobotError
 
 
 class SB3Policy:
@@ -29,11 +30,20 @@ class SB3Policy:
         deterministic: passed to ``predict``.
     """
 
-    def __init__(self, model: Any, vecnormalize: Any = None, *, deterministic: bool = True):
+    def __init__(
+        self,
+        model: Any,
+        vecnormalize: Any = None,
+        *,
+        deterministic: bool = True,
+        plan: Any = None,
+    ):
         if not callable(getattr(model, "predict", None)):
             raise BaselineError(f"SB3Policy needs a model with predict(), got {type(model)}")
         self.model, self.vecnormalize, self.deterministic = model, vecnormalize, deterministic
         self.context = PolicyContext()
+        self.plan = plan  # a PlanTracker when the model reads the plan observation
+        self._plan_started = False
 
     @classmethod
     def load(cls, path: str, algo: str = "PPO", vecnormalize_path: str | None = None) -> SB3Policy:
@@ -60,19 +70,76 @@ class SB3Policy:
         return policy
 
     def reset(self, seed: int | None = None, *, context: PolicyContext | None = None) -> None:
-        """Start an episode (a feed-forward SB3 model keeps no episode state)."""
+        """Start an episode (a feed-forward SB3 model keeps no episode state).
+
+        A model with the plan observation builds its field on the first ``act`` (it needs
+        ``context.prior_map``).
+        """
         self.context = context if context is not None else PolicyContext()
+        self._plan_started = False
 
     def act(self, observation: Observation) -> npt.NDArray[np.float32]:
         """``predict`` on the (normalised) observation, clipped to [−1, 1] float32 (2,)."""
         obs: Any = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
+        if self.plan is not None:
+            if not self._plan_started:
+                try:
+                    self.plan.start(self.context.prior_map, observation)
+                except CorobotError as exc:
+                    raise BaselineError(str(exc)) from exc
+                self._plan_started = True
+            obs["plan"] = self.plan.features(observation)[0]
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs)
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        fast = _mean_action_net(self.model) if self.deterministic else None
+        if fast is not None:
+            action = fast(obs)
+        else:
+            action, _ = self.model.predict(obs, deterministic=self.deterministic)
         action = np.asarray(action, dtype=np.float32).reshape(-1)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise BaselineError(f"the SB3 model returned action {action!r}; expected 2 finite")
         return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def _mean_action_net(model: Any) -> Any:
+    """``obs → deterministic action`` straight through an SB3 actor-critic's networks, or None.
+
+    ``predict`` spends most of each call on checks and conversions of one observation; the
+    deterministic action of a PPO Gaussian or gSDE policy without squashing is the action net's
+    mean on the actor's latent, one forward pass under ``no_grad`` (the same numbers,
+    ``test_the_fast_forward_equals_predict``): 0.21 instead of 0.53 ms CPU per call for
+    ``ppo-campus-easy`` (``benchmarks/bench_rl_eval.py --act-only``, load ~19).
+    """
+    cached = getattr(model, "_corobot_fast", None)
+    if cached is not None:
+        return cached or None
+    policy: Any = getattr(model, "policy", None)
+    ok = (
+        policy is not None
+        and all(hasattr(policy, a) for a in ("mlp_extractor", "action_net", "extract_features"))
+        and not getattr(policy, "squash_output", True)
+    )
+    fn: Any = False
+    if ok:  # the model's own networks, so a policy class without these falls back to predict
+        import torch
+        from stable_baselines3.common.preprocessing import preprocess_obs
+
+        features = getattr(policy, "pi_features_extractor", None) or policy.features_extractor
+        space, norm = policy.observation_space, policy.normalize_images
+
+        def fn(obs: dict[str, np.ndarray]) -> np.ndarray:
+            with torch.no_grad():
+                t = {
+                    k: torch.as_tensor(np.asarray(v, dtype=np.float32)[None])
+                    for k, v in obs.items()
+                }
+                feats = features(preprocess_obs(t, space, normalize_images=norm))
+                mean = policy.action_net(policy.mlp_extractor.forward_actor(feats))
+            return np.asarray(mean.numpy()[0])
+
+    model._corobot_fast = fn
+    return fn or None
 
 
 def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -> Any:
@@ -82,13 +149,27 @@ def load_policy(path: str | Path, algo: str | None = None, *, env: Any = None) -
     a model made for another observation layout raises
     :class:`~corobot_env.baselines.rl.errors.LayoutMismatchError` saying what differs.
     """
+    from corobot_env.baselines.rl.config import TrainConfig
+
     ckpt = checkpoints.read_checkpoint(path, algo)
+    config = TrainConfig.from_dict(ckpt.meta["config"], where=f"sidecar of {ckpt.model_path}")
+    plan = None
+    spaces = None
+    if config.plan.enabled:
+        from corobot_env.baselines.rl.plan_obs import PlanTracker, with_plan
+
+        plan = PlanTracker(config.plan)
     if env is not None:
-        current = env_layout(env, features=ckpt.layout.get("features"))
+        obs_space = with_plan(env.observation_space) if plan is not None else env.observation_space
+        beams = getattr(getattr(env, "unwrapped", env), "beam_angles", None)
+        current = layout_of(obs_space, beam_angles_rad=beams, features=ckpt.layout.get("features"))
         check_layout(ckpt.layout, current, f"checkpoint {ckpt.model_path}")
+        spaces = (obs_space, env.action_space)
+    elif plan is not None:
+        obs_space, act_space = checkpoints.default_spaces()
+        spaces = (with_plan(obs_space), act_space)
     stats = load_stats(ckpt.vecnormalize_path) if ckpt.vecnormalize_path else None
-    spaces = (env.observation_space, env.action_space) if env is not None else None
     model = checkpoints.load_model(ckpt, spaces=spaces)
-    policy = SB3Policy(model, stats)
+    policy = SB3Policy(model, stats, plan=plan)
     policy.checkpoint = ckpt  # type: ignore[attr-defined]
     return policy
