@@ -28,6 +28,7 @@ the marching cast does. Frames: grid-relative N-E metres (the grid's origin corn
 from __future__ import annotations
 
 import math
+import os
 import types
 from collections.abc import Callable
 from typing import Any, NamedTuple, Protocol
@@ -62,6 +63,12 @@ class BeamGeometry(Protocol):
     @property
     def range_max_m(self) -> float: ...
 
+
+# numba's OpenMP pool would spin its workers after every parallel call; on a shared or loaded
+# machine that burns the cores the other work needs (×64 batch at load ~11: 265 CPU-µs per
+# env-step spinning, 183 passive, wall 1.3× faster). Passive waiting costs one wake-up per
+# call. Set before the pool starts; a value the user set wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 try:  # numba is optional: without it the marching numpy caster is used (lidar.py)
     from numba import njit
