@@ -360,7 +360,11 @@ def _noise_scans(
     scan: F32,
     valid: F32,
 ) -> None:
-    """Range noise and validity of the scans ``exact[k]`` of robots ``rows[k]``, in place."""
+    """Range noise and validity of the scans ``exact[k]`` of robots ``rows[k]``, in place.
+
+    The reset path (a robot's first scan); a step's scans are finished inside
+    :func:`_step_world`.
+    """
     for k in _prange(rows.shape[0]):
         _noise_one(rows[k], exact[k], z, zoff, fin, noise, drop, scan, valid)
 
@@ -557,7 +561,7 @@ if HAVE_NUMBA:
     _sense = _jit(_sense)
     _advance_one = _jit(_advance_one)
     _noise_one = _jit(_noise_one)
-_noise_serial, _noise_scans = serial_and_parallel(_noise_scans)
+_noise_serial, _ = serial_and_parallel(_noise_scans)  # a reset's first scan: one robot
 _step_serial, _step_parallel = serial_and_parallel(_step_world)
 PARALLEL_MIN_ROBOTS = 4  # smaller batches run on one thread (no thread-pool wake-up)
 

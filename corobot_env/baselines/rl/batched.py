@@ -28,7 +28,30 @@ try:
 except ImportError:  # pragma: no cover - the rl extra is not installed
     VecEnv = object  # type: ignore[assignment,misc]
 
-__all__ = ["BatchedVecEnv"]
+__all__ = ["BatchedVecEnv", "prefer_workqueue_threads"]
+
+
+def prefer_workqueue_threads() -> bool:
+    """Run numba's parallel kernels on its own ``workqueue`` pool, not OpenMP, in this process.
+
+    Training steps the batch and torch in one process. Once numba's OpenMP pool has run, every
+    torch op pays for the shared OpenMP runtime (measured with ``torch.set_num_threads(1)`` at
+    load ~13: a 64 × 64 ``sqrt`` 3.3 → 2,970 CPU-µs, a 128 × 1081 max-pool 313 → 2,101 CPU-µs;
+    with the workqueue pool 3.4 and 335, unchanged). Only possible before numba's first
+    parallel call in the process, and only when the user chose no layer
+    (``NUMBA_THREADING_LAYER``); returns whether the workqueue layer is set.
+    """
+    import os
+
+    try:
+        import numba
+        from numba.np.ufunc import parallel
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return False
+    if "NUMBA_THREADING_LAYER" in os.environ or parallel._is_initialized:
+        return str(numba.config.THREADING_LAYER).lower() == "workqueue"
+    numba.config.THREADING_LAYER = "workqueue"
+    return True
 
 
 class BatchedVecEnv(VecEnv):
@@ -49,6 +72,7 @@ class BatchedVecEnv(VecEnv):
         n = venv.num_envs
         if draws is not None and len(draws) != n:
             raise RLError(f"BatchedVecEnv: {len(draws)} scenario draws for {n} robots")
+        prefer_workqueue_threads()  # before the batch's first parallel step (the docstring)
         self.venv = venv  # before VecEnv.__init__, which reads render_mode through get_attr
         super().__init__(n, venv.single_observation_space, venv.single_action_space)
         self.draws = list(draws) if draws is not None else None

@@ -46,3 +46,27 @@ def test_adapter_reports_episode_ends_like_dummy_vec_env(make_config: Any) -> No
     )
     assert len(venv.get_attr("beam_angles")) == 3
     venv.close()
+
+
+def test_training_process_runs_numba_on_the_workqueue_pool() -> None:
+    # A fresh process: the threading layer can only be chosen before numba's first parallel
+    # call (the adapter calls this in __init__); torch ops then keep their cost (docstring).
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, numba\n"
+        "from corobot_env.baselines.rl.batched import prefer_workqueue_threads\n"
+        "assert prefer_workqueue_threads()\n"
+        "@numba.njit(parallel=True)\n"
+        "def f(a):\n"
+        "    for i in numba.prange(a.shape[0]):\n"
+        "        a[i] += 1.0\n"
+        "f(np.zeros(8))\n"
+        "assert numba.threading_layer() == 'workqueue', numba.threading_layer()\n"
+        "assert prefer_workqueue_threads()  # already running: reports, changes nothing\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
