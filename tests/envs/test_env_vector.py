@@ -50,7 +50,7 @@ def test_batch_equals_single_envs_over_a_rollout() -> None:
         _same_info(venv.robot_info(infos, i), info)
     actions = np.random.default_rng(0).uniform(-1, 1, (150, n, 2)).astype(np.float32)
     actions[:, :, :] += [0.6, 0.6]  # mostly forward: reaches goals and walls
-    ended = collided = 0
+    ended = 0
     for a in np.clip(actions, -1, 1):
         obs, rew, term, trunc, infos = venv.step(a)
         for i, env in enumerate(singles):
@@ -60,9 +60,6 @@ def test_batch_equals_single_envs_over_a_rollout() -> None:
             assert r == pytest.approx(
                 total_reward(info["reward_terms"], RewardWeights()), abs=1e-12
             )
-            if info["collision"]:
-                collided += 1
-                assert info["reward_terms"]["collision"] == 1.0 and not info["is_success"]
             if te or tr:
                 ended += 1
                 assert infos["_final_obs"][i]
@@ -73,7 +70,44 @@ def test_batch_equals_single_envs_over_a_rollout() -> None:
             for k in o:
                 np.testing.assert_array_equal(obs[k][i], o[k])
     assert ended >= n  # the rollout crossed episode ends (autoreset tested)
-    assert collided >= 1  # the exact-contact fix-up after the kernel ran
+
+
+def test_a_collision_in_the_batch_equals_the_single_env() -> None:
+    # The kernel flags the robot (distance-field rejection fails), the exact test finds the
+    # contact and fixes the robot's flags, terms and reward: as in a batch of one.
+    from corobot_env.worlds import load_world
+
+    world = load_world("small-test")
+    g = world.truth
+    r = g.resolution_m
+    near = np.argwhere(world.free & (g.distance_m > 0.3) & (g.distance_m < 0.4))
+    p = g.origin_ne + (near[len(near) // 2] + 0.5) * r
+    cands = g.origin_ne + (np.argwhere(world.free & (g.distance_m > 1.0)) + 0.5) * r
+    goal = cands[np.argmax(world.clearance_m(cands) > 0.5)]  # clear of unobserved space too
+    occ = g.origin_ne + (np.argwhere(g.occupied) + 0.5) * r
+    to = occ[np.argmin(np.hypot(*(occ - p).T))] - p  # towards the nearest obstacle
+    start = [p[0], p[1], float(np.arctan2(to[1], to[0]))]
+    n = 4
+    venv = _vec(n)
+    singles = [gym.make("Corobot-RHC-v0", max_episode_steps=STEPS, **KW) for _ in range(n)]
+    opts = {"start": start, "goal": goal.tolist()}
+    venv.reset(seed=5, options=opts)
+    for i, env in enumerate(singles):
+        env.reset(seed=5 + i, options=opts)
+    collided = 0
+    for _ in range(30):
+        _, rew, term, _, infos = venv.step(np.ones((n, 2)))
+        for i, env in enumerate(singles):
+            _, r_i, te, _, info = env.step(np.ones(2))
+            assert (rew[i], term[i]) == (r_i, te)
+            if info["collision"]:
+                collided += 1
+                _same_info(venv.robot_info(infos["final_info"], i), info)
+                assert info["reward_terms"]["collision"] == 1.0 and not info["is_success"]
+                assert r_i == pytest.approx(total_reward(info["reward_terms"], RewardWeights()))
+        if term.any():
+            break
+    assert collided == n  # every robot drove into the obstacle on the same step
 
 
 def test_same_seeds_give_bit_identical_rollouts() -> None:
