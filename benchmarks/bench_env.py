@@ -538,7 +538,7 @@ def main() -> None:
     cast = out["cast"] = bench_cast(args.worlds[-1])
     print(
         f"ray cast     {cast['world']:16s} {cast['boundary_us_per_scan']:8.0f} µs CPU per "
-        f"1081-beam scan (boundary cells; marching {cast['numba_us_per_scan']:.0f} µs; max |Δ| "
+        f"1081-beam scan (boundary runs; marching {cast['numba_us_per_scan']:.0f} µs; max |Δ| "
         f"{cast['max_abs_diff_m']:.1e} m, {cast['hit_mismatch']} hit mismatches)"
     )
     out["single"] = [bench_single(w, args.steps, args.repeat) for w in args.worlds]

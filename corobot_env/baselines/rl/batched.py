@@ -35,9 +35,9 @@ def prefer_workqueue_threads() -> bool:
     """Run numba's parallel kernels on its own ``workqueue`` pool, not OpenMP, in this process.
 
     Training steps the batch and torch in one process. Once numba's OpenMP pool has run, every
-    torch op pays for the shared OpenMP runtime (measured with ``torch.set_num_threads(1)`` at
-    load ~13: a 64 × 64 ``sqrt`` 3.3 → 2,970 CPU-µs, a 128 × 1081 max-pool 313 → 2,101 CPU-µs;
-    with the workqueue pool 3.4 and 335, unchanged). Only possible before numba's first
+    torch op pays for the shared OpenMP runtime (``benchmarks/bench_rl_threads.py``, one torch
+    thread, load 4: a 64 × 64 ``sqrt`` 3.3 → 58.7 CPU-µs, a 128 × 1081 max-pool 307 → 3,255;
+    with the workqueue pool 3.3 and 298, unchanged). Only possible before numba's first
     parallel call in the process, and only when the user chose no layer
     (``NUMBA_THREADING_LAYER``); returns whether the workqueue layer is set.
     """
