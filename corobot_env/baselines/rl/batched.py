@@ -44,13 +44,13 @@ def prefer_workqueue_threads() -> bool:
     import os
 
     try:
-        import numba
+        from numba.core import config
         from numba.np.ufunc import parallel
     except ImportError:  # pragma: no cover - numba is a core dependency
         return False
     if "NUMBA_THREADING_LAYER" in os.environ or parallel._is_initialized:
-        return str(numba.config.THREADING_LAYER).lower() == "workqueue"
-    numba.config.THREADING_LAYER = "workqueue"
+        return str(getattr(config, "THREADING_LAYER", "")).lower() == "workqueue"
+    setattr(config, "THREADING_LAYER", "workqueue")  # noqa: B010 - numba's config is dynamic
     return True
 
 
