@@ -110,6 +110,10 @@ def cache_entry(name_or_path: str | os.PathLike[str], **params: Any) -> Path:
     Raises:
         WorldError: as :func:`load_world` (a saved world or a BARN source has no entry).
     """
+    from corobot_env.worlds import barn
+
+    if barn.is_barn_source(name_or_path):
+        raise WorldError(f"world {name_or_path}: a BARN world is cached by worlds.barn")
     kind, path, name = resolve_source(name_or_path)
     if kind == "world":
         raise WorldError(f"world {path}: a saved world is read as it is, not from the cache")

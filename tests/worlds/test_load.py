@@ -44,6 +44,8 @@ def test_an_older_code_versions_entry_is_another_file(monkeypatch: pytest.Monkey
     monkeypatch.setattr(cache, "CODE_VERSION", cache.CODE_VERSION - 1)
     old = cache_entry("small-test")
     assert old != now and old.parent == now.parent and old.name.startswith("small-test-")
+    with pytest.raises(WorldError, match="BARN"):
+        cache_entry("barn-0")
 
 
 def test_a_cloud_path_and_a_saved_world_build_the_same_world(
