@@ -85,6 +85,7 @@ class MPPIParams(ObstacleFieldParams):
     slow_band_m: float = 0.0  # speed cap: full speed this far beyond the hard check (0: off), m
     v_slow_mps: float = 0.5  # speed cap at the hard check's boundary, m/s
     check_plan: bool = False  # roll the averaged sequence out once more; hits → best or brake
+    clear_period_s: float = 1.0  # the clearance field takes the scans seen this often, s
     seed: int = 0  # noise stream (reset(seed) overrides)
 
     def __post_init__(self) -> None:
@@ -99,6 +100,7 @@ class MPPIParams(ObstacleFieldParams):
         positive = (
             *("dt_s", "temperature", "sigma_wheel_mps", "max_wheel_accel_mps2"),
             *("v_ref_mps", "goal_tolerance_m", "field_period_s", "goal_near_m", "field_box_m"),
+            "clear_period_s",
         )
         nonneg = (
             *("w_obstacle", "collision_cost", "w_path", "w_goal", "w_twirl", "w_speed"),
@@ -382,6 +384,7 @@ class MPPIPolicy(ObstacleFieldPolicy):
         self._clear: F32 | None = None
         self._ctg: F32 | None = None
         self._since_field_s = math.inf
+        self._since_clear_s = math.inf
         self.cycle_ms: list[float] = []
         self._best = np.empty((0, 2))
 
@@ -393,9 +396,13 @@ class MPPIPolicy(ObstacleFieldPolicy):
             self._now[:] = 0.0
             return np.zeros(2, dtype=np.float32)
         pose, goal = step
-        self._since_field_s += self.context.control_period_s
+        dt = self.context.control_period_s
+        self._since_field_s += dt
+        self._since_clear_s += dt
         if self._since_field_s >= self.params.field_period_s:
             self._fields(pose, goal)
+        elif self._since_clear_s >= self.params.clear_period_s:
+            self._clearance()
         t0 = time.perf_counter()
         wheels = self.optimise(pose, goal)
         self.cycle_ms.append(1e3 * (time.perf_counter() - t0))
@@ -469,13 +476,24 @@ class MPPIPolicy(ObstacleFieldPolicy):
                 cmap, pose[:2], goal, margin_m=margin, z_ned_m=self.context.z_ned_m
             )
             self._ctg = filled_ctg(self.field)
+        self._clearance()
+        self._since_field_s = 0.0
+
+    def _clearance(self) -> None:
+        """The clearance field on the current field's grid with every scan seen so far.
+
+        Cheaper than the cost-to-go (one distance transform of the box), so it can follow the
+        scans every control period: a cylinder that comes out from behind another is in the
+        hard check at once, not at the next cost-to-go rebuild.
+        """
+        assert self.field is not None
         grid = self.field.grid
         sensed = self.obstacles.sensed.points if len(self.obstacles.sensed) else np.empty((0, 2))
         seen = with_points(grid, sensed[:, :2])
         unknown = ~(grid.known & (grid.unknown_m >= grid.rule.unknown_clearance_m))
         clear = np.where(unknown, 0.0, seen.clearance_m).astype(np.float32)
         self._clear = clear
-        self._since_field_s = 0.0
+        self._since_clear_s = 0.0
 
     # ---------------------------------------------------------------- optimisation
     def optimise(self, pose: F64, goal: F64) -> F64:
