@@ -217,14 +217,21 @@ def _barn_suite(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     from corobot_env.worlds.generate import verify_suite
     from corobot_env.worlds.scenarios import load_suite
+    from corobot_env.worlds.world_suites import is_corpus, load_suites
 
-    suite = load_suite(args.suite, check_world=True)
-    report = verify_suite(suite)
+    if is_corpus(args.suite):  # a corpus suite: every member, on its test split as it is run
+        name, members = load_suites(args.suite)
+        reports = [verify_suite(member) for member in members]
+        failed = [f"{r['suite']}/{i}" for r in reports for i in r["failed"]]
+        report = {"suite": name, "all_proved": not failed, "failed": failed, "members": reports}
+    else:
+        suite = load_suite(args.suite, check_world=True)
+        name, report = suite.name, verify_suite(suite)
     print(json.dumps(report, indent=1))
     if not report["all_proved"]:
         failed = report["failed"]
         print(
-            f"corobot worlds check: {suite.name}: {len(failed)} scenario(s) no longer hold: "
+            f"corobot worlds check: {name}: {len(failed)} scenario(s) no longer hold: "
             + ", ".join(failed),
             file=sys.stderr,
         )

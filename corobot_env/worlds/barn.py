@@ -679,6 +679,7 @@ def make_suite(sources: list[BarnSource], name: str = "barn", notes: str = "") -
         "prior_margin_m": None,
         "map_access": "online",
         "env": rules,
+        "proof": "connected",
         "name": name,
         "notes": text,
         "scenarios": scenarios,

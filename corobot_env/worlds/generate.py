@@ -514,34 +514,55 @@ def rewitness_suite(suite: Suite, world: World | None = None) -> tuple[Suite, li
 
 
 def verify_suite(suite: Suite, world: World | None = None) -> dict[str, Any]:
-    """Re-prove every scenario: its witness, ``shortest_m`` (±1 mm) on the truth, the rules.
+    """Re-prove every scenario on its own world: its witness, ``shortest_m`` (±1 mm), the rules.
 
     A scenario holds when it has a witness from its start to its goal that runs through
     traversable cells on every grid of :func:`witness_grids` (the truth at the suite's
     ``inflation_m``; the prior map under :func:`policy_rule` at its ``prior_margin_m`` for
-    ``map_access="prior"``) and its truth shortest path is still ``shortest_m``. The report
-    names every scenario that does not hold, with the reason (``failed``).
+    ``map_access="prior"``) and its truth shortest path is still ``shortest_m``. A suite whose
+    ``proof`` is ``"connected"`` (BARN: its ``shortest_m`` is the source's reference path, and it
+    carries no witness) holds a scenario when its start and goal are connected on the truth at
+    ``inflation_m``. Scenarios that name their own world (multi-world suites) are checked on it;
+    ``world`` (optional) stands for the suite's own. The report names every scenario that does
+    not hold, with the reason (``failed``).
     """
     from corobot_env.worlds.load import load_world
 
-    world = world or load_world(suite.world)
-    grids = [truth_grid(world, suite.inflation_m)]
-    if suite.map_access == "prior":
-        grids.append(prior_grid(world, policy_rule(suite.prior_margin_m)))
+    connected_only = suite.extra.get("proof") == "connected"
+    worlds: dict[str, World] = {}
+    if world is not None:
+        worlds[suite.world] = world
     rows = []
     for s in suite.scenarios:
+        ref = s.world or suite.world
+        if ref not in worlds:
+            worlds[ref] = load_world(ref)
+        w = worlds[ref]
         row: dict[str, Any] = {"id": s.id, "proved": True, "shortest_m": s.shortest_m}
-        reasons = _witness_problems(s, grids)
-        proof = prove(world, suite.inflation_m, s.start[:2], s.goal)
+        if s.world:
+            row["world"] = s.world
+        reasons = [] if connected_only else _witness_problems(s, _suite_grids(suite, w))
+        want = s.world_hash or suite.world_hash
+        if w.meta.world_hash != want:
+            reasons.append(f"world {ref!r} has hash {w.meta.world_hash}, the suite says {want}")
+        proof = prove(w, suite.inflation_m, s.start[:2], s.goal)
         if proof is None:
             reasons.append("start and goal not connected on the truth")
-        elif abs(proof.shortest_m - s.shortest_m) > 1e-3:
+        elif not connected_only and abs(proof.shortest_m - s.shortest_m) > 1e-3:
             reasons.append(f"truth shortest path is {proof.shortest_m:.4f} m, not {s.shortest_m}")
         if reasons:
             row.update(proved=False, reason="; ".join(reasons))
         rows.append(row)
     failed = [r["id"] for r in rows if not r["proved"]]
     return {"suite": suite.name, "all_proved": not failed, "failed": failed, "scenarios": rows}
+
+
+def _suite_grids(suite: Suite, world: World) -> list[TraversableGrid]:
+    """The grids a witness of ``suite`` must stay on, over one of its worlds."""
+    grids = [truth_grid(world, suite.inflation_m)]
+    if suite.map_access == "prior":
+        grids.append(prior_grid(world, policy_rule(suite.prior_margin_m)))
+    return grids
 
 
 def _witness_problems(s: Scenario, grids: list[TraversableGrid]) -> list[str]:

@@ -28,6 +28,8 @@ its own ``"world"`` (name or path) and ``"world_hash"``, which episodes then run
 the suite's ``world`` (the first scenario's); and a top-level ``"env"`` object
 (``robot``, ``goal_tolerance_m``, ``time_limit_s``) fixes the env settings the suite's rules
 need (:attr:`Suite.env_kwargs`); its robot's footprint + d_s is the least ``inflation_m``.
+A top-level ``"proof": "connected"`` marks scenarios that carry no witness because their
+``shortest_m`` comes from the source (BARN's reference path, :data:`PROOFS`).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from corobot_env.worlds.errors import WorldError
 SUITE_KEYS = frozenset(
     {"world", "world_hash", "anchor", "inflation_m", "prior_margin_m", "map_access", "scenarios"}
 )
-OPTIONAL_KEYS = frozenset({"generator", "notes", "name", "env"})
+OPTIONAL_KEYS = frozenset({"generator", "notes", "name", "env", "proof"})
 SCENARIO_KEYS = frozenset({"id", "split", "start", "goal", "shortest_m", "difficulty"})
 #: A scenario may name its own world (and that world's hash); the suite's world otherwise.
 SCENARIO_OPTIONAL = frozenset({"world", "world_hash"})
@@ -57,6 +59,10 @@ ENV_KEYS = frozenset({"robot", "goal_tolerance_m", "time_limit_s"})
 #: Optional scenario keys that are not strings: the witness polyline.
 SCENARIO_OPTIONAL_KEYS = frozenset({"witness"})
 ANCHOR_KEYS = frozenset({"lat", "lon", "heading_deg"})
+#: ``proof`` (top level): how ``corobot worlds check`` proves the scenarios. ``"connected"``:
+#: start and goal connected on the truth at ``inflation_m``, no witness, ``shortest_m`` taken
+#: from the source (BARN's reference path); absent: the witness and the exact shortest path.
+PROOFS = ("connected",)
 SPLITS = ("train", "test")
 MAP_ACCESS = ("prior", "online")
 
@@ -262,6 +268,8 @@ def parse_suite(data: Any, *, name: str = "", where: str = "suite") -> Suite:
     dupes = sorted({i for i in ids if ids.count(i) > 1})
     if dupes:
         raise WorldError(f"{where}: duplicate scenario ids {dupes}")
+    if "proof" in data and data["proof"] not in PROOFS:
+        raise WorldError(f"{where}: 'proof' is {data['proof']!r}; known: {', '.join(PROOFS)}")
     return Suite(
         world=data["world"],
         world_hash=data["world_hash"],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import itertools
 import math
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from corobot_env.worlds import WorldError, barn, load_suite, load_world
+from corobot_env.worlds.generate import verify_suite
 
 SHARED = Path("/work/shared/data/barn")
 
@@ -157,6 +159,22 @@ def test_suites_from_a_folder_of_world_files(tmp_path: Path) -> None:
     assert [s.split for s in suite.scenarios] == ["test", "train"]
     assert suite.scenarios[1].world.endswith("world_7.world")
     assert suite.inflation_m == pytest.approx(0.3628)
+    # `worlds check` proves each scenario on its own world, by connectivity (BARN's rule) ...
+    assert main(["worlds", "check", str(out)]) == 0
+    report = verify_suite(suite)
+    assert report["all_proved"] and [r["world"] for r in report["scenarios"]] == [
+        s.world for s in suite.scenarios
+    ]
+    # ... and names a scenario whose goal lies inside a cylinder of its world.
+    world = load_world(suite.scenarios[1].world)
+    occupied = np.argwhere(world.truth.occupied)
+    cell = occupied[len(occupied) // 2]
+    goal = tuple(float(v) for v in world.truth.origin_ne + (cell + 0.5) * world.resolution_m)
+    blocked = dataclasses.replace(suite.scenarios[1], goal=goal)
+    bad = dataclasses.replace(suite, scenarios=(suite.scenarios[0], blocked))
+    report = verify_suite(bad)
+    assert report["failed"] == ["world_7"]
+    assert "not connected on the truth" in report["scenarios"][1]["reason"]
 
 
 @pytest.mark.skipif(not SHARED.is_dir(), reason="the original BARN files are not on this machine")

@@ -150,3 +150,19 @@ def test_the_corpus_hard_rule_is_a_narrow_passage_not_a_detour() -> None:
         start, goal = np.asarray(s.start[:2]), np.asarray(s.goal)
         assert ws._accept(world, "hard", start, goal) is not None, s.id
         assert generate._classify(world, "hard", start, goal, "prior") is None, s.id
+
+
+def test_worlds_check_proves_a_corpus_suite_member_by_member(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from corobot_env.cli import main
+
+    corpus = tmp_path / "two.json"
+    corpus.write_text(json.dumps({"corpus": ["fr079-easy", "fr101-easy"], "split": "test"}))
+    assert main(["worlds", "check", str(corpus)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["all_proved"] and [m["suite"] for m in report["members"]] == [
+        "fr079-easy",
+        "fr101-easy",
+    ]
+    assert all(row["proved"] for m in report["members"] for row in m["scenarios"])
