@@ -19,6 +19,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -222,8 +223,13 @@ def _check(args: argparse.Namespace) -> int:
     if is_corpus(args.suite):  # a corpus suite: every member, on its test split as it is run
         name, members = load_suites(args.suite)
         reports = [verify_suite(member) for member in members]
-        failed = [f"{r['suite']}/{i}" for r in reports for i in r["failed"]]
-        report = {"suite": name, "all_proved": not failed, "failed": failed, "members": reports}
+        lost = [f"{r['suite']}/{i}" for r in reports for i in r["failed"]]
+        report: dict[str, Any] = {
+            "suite": name,
+            "all_proved": not lost,
+            "failed": lost,
+            "members": reports,
+        }
     else:
         suite = load_suite(args.suite, check_world=True)
         name, report = suite.name, verify_suite(suite)
