@@ -120,7 +120,11 @@ UST10_LIDAR = LidarParams(
 #: horizon (up to 4 m ahead), fields over start and goal plus 4 m (BARN's field and the open
 #: ground round it; the box grows when they are cut off there), and the footprint rectangle
 #: as 3 discs (``mppi.body_discs``) instead of the circumscribed disc, so the 0.8 m gaps of
-#: BARN's narrowest worlds are open to it.
+#: BARN's narrowest worlds are open to it. Safety at 2 m/s (the fused pose is 4–9 cm off the
+#: true one at speed): the hard check allows 4 cm of pose error, the averaged sequence is
+#: rolled out once more before it is commanded (a hit: the best sample, else a stop), and
+#: the speed is capped from 0.5 m/s at the hard check up to 2 m/s 0.15 m beyond it. Chosen
+#: on BARN's train split (docs/barn.md), measured on its test split.
 JACKAL_MPPI: dict[str, Any] = {
     "v_ref_mps": 1.5,
     "max_wheel_accel_mps2": 7.0,
@@ -128,6 +132,10 @@ JACKAL_MPPI: dict[str, Any] = {
     "horizon": 40,
     "footprint_discs": 3,
     "field_box_m": 4.0,
+    "pose_margin_m": 0.04,
+    "check_plan": True,
+    "slow_band_m": 0.15,
+    "v_slow_mps": 0.5,
 }
 
 ROBOTS: dict[str, RobotProfile] = {
