@@ -112,7 +112,8 @@ def test_a_robot_profile_replaces_the_defaults_it_names_only():
     assert policy.u.shape == (30, 2)
     radius, offsets = body_discs(jackal, 3)  # three discs cover the 0.508 × 0.430 m body
     assert radius == pytest.approx(math.hypot(0.508 / 6, 0.215)) and len(offsets) == 3
-    assert policy._margin_m() == pytest.approx(radius + 0.03)
+    assert policy._margin_m() == pytest.approx(radius + block["pose_margin_m"] + 0.03)
+    assert policy.params.check_plan and policy.params.slow_band_m == block["slow_band_m"]
     assert body_discs(PolicyContext(), 3) == (PolicyContext().footprint_radius_m, [0.0])
     policy.reset()  # the Corobot again: the caller's parameters, unchanged
     assert policy.params == MPPIParams(horizon=30)
@@ -171,3 +172,23 @@ def test_the_plan_check_swerves_to_the_best_sample_or_brakes():
     assert speed[0] < 0.2 and speed[-1] == pytest.approx(0.0, abs=1e-6)  # slowing from 0.2 m/s
     policy.u = away.copy()
     assert policy._check_plan(args, into, c_into) == ""  # a clear average is kept
+
+
+def test_the_speed_cap_slows_near_the_hard_check_and_not_in_the_open():
+    from types import SimpleNamespace
+
+    policy = MPPIPolicy(MPPIParams(slow_band_m=0.2, v_slow_mps=0.5))
+    policy.reset()
+    policy.context = policy.context.replace(v_max_mps=2.0)
+    policy.field = SimpleNamespace(grid=SimpleNamespace(origin_ne=np.zeros(2), resolution_m=0.1))
+    hard = policy._hard_m()
+    fast = np.array([1.8, 1.8])
+    for room, cap in ((1.0, None), (0.1, 0.5 + 1.5 * 0.5), (-0.05, 0.5)):
+        policy._clear = np.full((40, 40), hard + room + 0.1 * np.sqrt(0.5), np.float32)
+        pose = np.array([2.0, 2.0, 0.3])  # a cell corner: the bound is the value less 7 cm
+        wheels = policy._speed_cap(pose, fast)
+        if cap is None:
+            assert np.array_equal(wheels, fast)  # in the open: untouched
+        else:
+            assert 0.5 * wheels.sum() == pytest.approx(cap, abs=0.02)
+            assert wheels[0] == pytest.approx(wheels[1])  # same curvature
