@@ -8,6 +8,8 @@ writes it into ``benchmarks/RESULTS.md``. Stages, in data-flow order:
   runs OctoMap beside ours) when present, else OctoMap's ``OcTree`` here if installed;
 - vehicle and LIDAR models: ``bench_models.py``'s functions; env steps/s (and ir-sim):
   ``bench_env.py`` if present, and ``gym.make`` steps/s measured here;
+- the world corpus: ``corobot fuse`` and the first world build from an empty cache per log
+  (``bench_corpus.py``);
 - RHC replan on the campus prior map: ``bench_rhc.py``'s ``time_replans``;
 - the guided planners' costs (guided RHC replan with its cost-to-go lookups, the cost-to-go
   field on 40 m × 40 m at 5 cm, one MPPI cycle at 2,000 × 56): ``bench_guided.py`` and
@@ -178,6 +180,16 @@ def env_steps(quick: bool) -> Section:
     else:
         body += "\n\nbench_env.py not present: no ir-sim comparison here."
     return "Env step", body
+
+
+def corpus_speed(quick: bool) -> Section:
+    """``corobot fuse`` and the first world build (empty cache) per corpus log (bench_corpus.py)."""
+    mod = peer("bench_corpus")
+    if mod is None:
+        return "World corpus", "bench_corpus.py not present."
+    names = ["freiburg-campus", "fr079"] if quick else []
+    body = captured(mod.main, ["--names", *names] if names else [])
+    return "World corpus: fuse and first build per log (bench_corpus.py)", body
 
 
 def rhc_replan(quick: bool) -> Section:
@@ -399,6 +411,7 @@ SECTIONS: dict[str, Callable[[argparse.Namespace], Section]] = {
     "terrain": lambda a: terrain(a.quick),
     "models": lambda a: models(a.repeat, a.quick),
     "env": lambda a: env_steps(a.quick),
+    "corpus": lambda a: corpus_speed(a.quick),
     "rhc": lambda a: rhc_replan(a.quick),
     "guided": lambda a: guided_costs(a.quick),
     "baselines": lambda a: baselines(a.quick),
