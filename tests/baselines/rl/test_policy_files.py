@@ -78,6 +78,12 @@ def test_case1_loading_a_policy_runs_code_from_the_file_zip_entries_replaced(
         "velocity": np.zeros(2, np.float32),
         "goal": np.array([5.0, 0.1], np.float32),
     }
+    if policy.plan is not None:  # the plan observation: the field needs a prior map
+        from corobot_env.baselines.maps import PointClearanceMap
+        from corobot_env.baselines.policy import PolicyContext
+
+        wall = PointClearanceMap([[3.0, e, 0.0] for e in np.arange(-3.0, 1.0, 0.05)], planar=True)
+        policy.reset(context=PolicyContext(prior_map=wall, map_access="prior"))
     a = policy.act(obs)
     assert a.shape == (2,) and np.all(np.abs(a) <= 1.0)
 
