@@ -146,7 +146,8 @@ class PlanTracker:
         if prior_map is None:
             raise RLError(
                 "a policy trained with the plan observation needs the prior map "
-                "(map_access 'prior': the suite's, or PolicyContext(prior_map=...))"
+                "(map_access 'prior': the suite's, or PolicyContext(prior_map=...)); on a "
+                "suite without one use a scan-only policy, e.g. --policy ppo:ppo-campus-easy"
             )
         pose = np.asarray(observation["pose"], dtype=np.float64)
         self.goal = goal_ned(observation)

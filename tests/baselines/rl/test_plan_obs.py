@@ -73,7 +73,7 @@ def test_fields_are_cached_per_start_and_goal(wall_map: Any) -> None:
 
 
 def test_a_plan_policy_without_the_prior_map_says_so(wall_map: Any) -> None:
-    with pytest.raises(RLError, match="prior map"):
+    with pytest.raises(RLError, match=r"prior map.*ppo:ppo-campus-easy"):
         PlanTracker(PlanParams(enabled=True)).start(None, _obs(0.0, 0.0, 0.0, (6.0, 0.0)))
 
 
