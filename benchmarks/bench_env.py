@@ -275,12 +275,7 @@ def breakdown(world: str, n: int, steps: int) -> dict[str, float]:
             lidar.angle_increment_rad,
             g.resolution_m,
             lidar.range_max_m,
-            ix.starts,
-            ix.cells,
-            ix.centres,
-            ix.tiles_n,
-            ix.tiles_e,
-            ix.occupied,
+            *ix,  # the BoundaryIndex fields, in the kernel's order
             out,
         )
         cast += time.process_time() - t0

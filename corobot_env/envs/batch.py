@@ -765,12 +765,7 @@ class RobotBatch:
                 self._fin,
                 self._noise,
                 self._drop,
-                ix.starts,
-                ix.cells,
-                ix.centres,
-                ix.tiles_n,
-                ix.tiles_e,
-                ix.occupied,
+                *ix,  # the BoundaryIndex fields, in the kernel's order
                 g.distance_m,
                 world.free,
                 self.goal,

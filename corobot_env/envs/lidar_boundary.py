@@ -626,12 +626,7 @@ def trace_poses(
         params.angle_increment_rad,
         grid.resolution_m,
         params.range_max_m,
-        ix.starts,
-        ix.cells,
-        ix.centres,
-        ix.tiles_n,
-        ix.tiles_e,
-        ix.occupied,
+        *ix,  # the BoundaryIndex fields, in the kernel's order
         out,
     )
     return out

@@ -82,6 +82,8 @@ def _suite_json() -> dict:
         (lambda d: d["scenarios"][0].update(speed=1), "unknown keys"),
         (lambda d: d["scenarios"][0].update(difficulty=0.5), "difficulty"),
         (lambda d: d["scenarios"].append(copy.deepcopy(d["scenarios"][0])), "duplicate"),
+        (lambda d: d.update(proof="trust me"), "'proof' is 'trust me'; known: connected"),
+        (lambda d: d.update(proof=None), "'proof' is None"),
     ],
 )
 def test_bad_suites_raise(mutate, match: str) -> None:  # type: ignore[no-untyped-def]
