@@ -215,6 +215,8 @@ class PlanParams:
         shaping: add ``w_progress · (Δ cost-to-go − Δ goal range)`` to the training reward.
         shaping_clip_m: each step's shaping progress is clipped to ±this, m.
         cache_size: fields kept per process (LRU; one per start and goal).
+        reverse_weight: training-reward penalty per step on reverse driving,
+            ``−w · max(0, −(left + right) / 2)`` of the normalised wheel command (0: off).
     """
 
     enabled: bool = False
@@ -224,6 +226,7 @@ class PlanParams:
     shaping: bool = True
     shaping_clip_m: float = 0.3
     cache_size: int = 256
+    reverse_weight: float = 0.0
 
     def __post_init__(self) -> None:
         la = tuple(self.lookahead_m)
@@ -235,6 +238,7 @@ class PlanParams:
         _need(0.1 <= self.near_m <= 5.0, "plan.near_m in 0.1–5 m")
         _need(0.01 <= self.shaping_clip_m <= 5.0, "plan.shaping_clip_m in 0.01–5 m")
         _need(1 <= self.cache_size <= 100_000, "plan.cache_size in 1–100000")
+        _need(0.0 <= self.reverse_weight <= 10.0, "plan.reverse_weight in 0–10")
 
 
 def _check_arch(arch: tuple[int, ...], where: str) -> None:

@@ -240,15 +240,19 @@ def finish_vec_env(venv: Any, config: TrainConfig, training: bool) -> Any:
 
     Evaluation envs get the randomiser switched off (observations pass through): SB3 syncs the
     normalisation statistics along wrapper chains of the same shape. With ``[plan]`` enabled the
-    plan observation (:mod:`.plan_obs`) comes first, on every env (its reward shaping on the
-    training envs only).
+    plan observation (:mod:`.plan_obs`) comes first, on every env (its reward shaping and reverse
+    penalty on the training envs only).
     """
     if config.plan.enabled:
         import dataclasses
 
         from corobot_env.baselines.rl.plan_obs import PlanObservation
 
-        params = config.plan if training else dataclasses.replace(config.plan, shaping=False)
+        params = (
+            config.plan
+            if training
+            else dataclasses.replace(config.plan, shaping=False, reverse_weight=0.0)
+        )
         venv = PlanObservation(venv, params, progress_weight=config.reward.progress)
     if config.randomize.enabled:
         from corobot_env.baselines.rl.randomize import ObservationRandomizer

@@ -29,6 +29,11 @@ cost-to-go replaces that of the straight distance up to the fused-vs-true differ
 to ±``shaping_clip_m`` per step (a jump onto or off the field). The terms are in
 ``info["plan_reward_terms"]`` (``plan_progress``, ``goal_range_progress``, m). The env's own
 named terms stay as they are (the batched adapter does not forward ``info["reward_terms"]``).
+
+Reverse penalty (``reverse_weight`` > 0): the UTM-30LX sees 270° forward, so driving backwards
+along the field is driving blind; the wrapper subtracts ``reverse_weight · reverse`` per step,
+``reverse = max(0, −(left + right) / 2)`` of the step's normalised wheel command (0..1), in
+``info["plan_reward_terms"]["reverse"]``.
 """
 
 from __future__ import annotations
@@ -260,6 +265,13 @@ class PlanObservation(VecEnvWrapper):
         self.world_of = world_getter(venv)
         self.cache = FieldCache(params.cache_size)
         self.trackers = [PlanTracker(params, self.cache) for _ in range(self.num_envs)]
+        self.reverse = np.zeros(self.num_envs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Keep each robot's reverse command (the penalty's term), then step."""
+        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+        self.reverse = np.maximum(0.0, -a.mean(axis=1))
+        self.venv.step_async(actions)
 
     def _row(self, obs: dict[str, np.ndarray], i: int) -> dict[str, np.ndarray]:
         return {k: v[i] for k, v in obs.items()}
@@ -301,7 +313,12 @@ class PlanObservation(VecEnvWrapper):
             dc, dr = tr.shaping(c, float(np.asarray(view["goal"])[0]))
             if self.params.shaping:
                 rew[i] += self.weight * (dc - dr)
-            infos[i]["plan_reward_terms"] = {"plan_progress": dc, "goal_range_progress": dr}
+            rew[i] -= self.params.reverse_weight * self.reverse[i]
+            infos[i]["plan_reward_terms"] = {
+                "plan_progress": dc,
+                "goal_range_progress": dr,
+                "reverse": float(self.reverse[i]),
+            }
             if isinstance(last, dict):
                 last[PLAN_KEY] = f
                 self._start(obs, i)

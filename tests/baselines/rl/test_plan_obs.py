@@ -153,3 +153,26 @@ def test_a_compacted_model_acts_as_before(make_config: Any, tmp_path: Path) -> N
     assert np.array_equal(load_policy(model, "ppo", env=env).act(obs), before)
     with pytest.raises(RLError, match="not a model zip"):
         strip_optimizer(model.with_suffix(".json"))
+
+
+def test_reverse_driving_is_a_named_penalty_of_the_training_reward(make_config: Any) -> None:
+    from corobot_env.baselines.rl.envs import load_suite, make_vec_env, split_pool
+    from corobot_env.baselines.rl.plan_obs import PlanObservation
+
+    rewards, terms = [], []
+    for weight in (0.0, 0.5):
+        cfg = make_config(plan={"enabled": True, "reverse_weight": weight}, seed=3)
+        pool, _ = split_pool(load_suite(cfg.suite), cfg)
+        venv = make_vec_env(cfg, cfg.suite, pool, n_envs=2, vec_env="dummy")
+        plan = venv
+        while not isinstance(plan, PlanObservation):
+            plan = plan.venv
+        plan.seed(3)
+        plan.reset()
+        plan.step_async(np.array([[-1.0, -1.0], [1.0, 0.6]], dtype=np.float32))
+        _, rew, _, infos = plan.step_wait()
+        rewards.append(rew)
+        terms.append([info["plan_reward_terms"]["reverse"] for info in infos])
+        venv.close()
+    assert terms[0] == terms[1] == [1.0, 0.0]  # full reverse; forward and turning
+    assert np.allclose(rewards[0] - rewards[1], [0.5, 0.0], atol=1e-6)
