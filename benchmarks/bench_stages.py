@@ -368,7 +368,14 @@ def bench_loop(quick: bool) -> Section:
 
 
 def rl_throughput(quick: bool) -> Section:
-    """PPO training throughput (env steps/s, learning included) of the shipped config."""
+    """PPO training throughput (env steps/s, learning included) of the shipped configs.
+
+    ppo-campus-easy (one world) with its own vec env and with the native batch; ppo-corpus (ten
+    worlds, plan observation) with the batch it trains on. Each run is cut short and has no
+    evaluation, checkpoints or TensorBoard; the figure is the throughput callback's (env steps
+    of ``learn`` over its wall time, the PPO updates included; the first reset, which builds
+    the worlds' ray-cast indexes and the first plan fields, is not in it).
+    """
     title = "RL training throughput (PPO, the shipped config)"
     if peer("stable_baselines3") is None:
         return title, "stable-baselines3 not installed (`rl` extra): skipped."
@@ -379,30 +386,41 @@ def rl_throughput(quick: bool) -> Section:
     from corobot_env.baselines.rl.train import train
     from corobot_env.data import DATA_DIR
 
-    shipped = DATA_DIR / "policies" / "ppo-campus-easy.train.toml"
-    steps = 4_096 if quick else 16_384
-    base = TrainConfig.from_file(shipped)
-    config = dataclasses.replace(
-        base,
-        timesteps=steps,
-        max_wall_s=0.0,
-        eval_freq=0,
-        checkpoint_freq=0,
-        progress_bar=False,
-        tensorboard=False,
+    runs = (
+        ("ppo-campus-easy", 4_096 if quick else 16_384, None),
+        ("ppo-corpus", 10_240 if quick else 40_960, "batched"),
     )
     lines = []
-    for vec_env in (config.vec_env, "batched"):  # the shipped one, then the native batch
-        run = dataclasses.replace(config, vec_env=vec_env)
-        with tempfile.TemporaryDirectory() as out:
-            result = train(run, out)
-        lines.append(
-            f"`corobot train --config corobot_env/data/policies/{shipped.name} --vec-env "
-            f"{vec_env}` cut to {steps:,} steps (no evaluation, checkpoints or TensorBoard), "
-            f"{run.n_envs} envs on campus-easy: {result.steps_this_run:,} env steps in "
-            f"{result.wall_s:.1f} s of `learn` = **{result.steps_per_s:,.0f} env steps/s** "
-            f"(load average {os.getloadavg()[0]:.1f}; worker start-up not included)."
+    for name, steps, only in runs:
+        shipped = DATA_DIR / "policies" / f"{name}.train.toml"
+        base = TrainConfig.from_file(shipped)
+        config = dataclasses.replace(
+            base,
+            timesteps=steps,
+            max_wall_s=0.0,
+            eval_freq=0,
+            checkpoint_freq=0,
+            progress_bar=False,
+            tensorboard=False,
         )
+        vec_envs = (only,) if only else tuple(dict.fromkeys((config.vec_env, "batched")))
+        for vec_env in vec_envs:
+            run = dataclasses.replace(config, vec_env=vec_env)
+            cpu0 = time.process_time()
+            with tempfile.TemporaryDirectory() as out:
+                result = train(run, out)
+            cpu = time.process_time() - cpu0
+            where = ", ".join(config.suites) if config.suites else config.suite
+            lines.append(
+                f"`corobot train --config corobot_env/data/policies/{shipped.name} --vec-env "
+                f"{vec_env}` cut to {steps:,} steps (no evaluation, checkpoints or TensorBoard), "
+                f"{run.n_envs} envs on {where}, PPO {run.ppo.n_epochs} epochs of "
+                f"{run.ppo.batch_size}-sample minibatches per {run.n_envs * run.ppo.n_steps:,} "
+                f"steps: {result.steps_this_run:,} env steps in {result.wall_s:.1f} s of `learn` "
+                f"= **{result.steps_per_s:,.0f} env steps/s** ({cpu:.1f} CPU-s of this process "
+                f"with set-up; load average {os.getloadavg()[0]:.1f}; worker start-up not "
+                "included)."
+            )
     return title, "\n\n".join(lines)
 
 

@@ -8,7 +8,8 @@
 # The shipped model is the periodic checkpoint with the highest validation success (held-out
 # *train* pairs of every world), the latest among ties (corobot_env.baselines.rl.select); the
 # test splits are only evaluated. It is shipped only when its corpus-hard success beats the
-# policy shipped before (SHIP_ANYWAY=1 skips that check); the sidecar gets a `shipped_at` stamp,
+# policy shipped now, the one `--policy ppo` picks (an earlier ppo-corpus, which it would
+# replace, included; SHIP_ANYWAY=1 skips that check); the sidecar gets a `shipped_at` stamp,
 # which makes it the one `corobot eval --policy ppo` picks.
 #
 # The policy observes the global plan (the prior map's cost-to-go field in the robot frame,
@@ -34,8 +35,9 @@ echo "selected $SRC"
 "$PY" -m corobot_env.cli eval --policy "ppo:$SRC.zip" --suite corpus-hard --out "$RUN/eval-corpus-hard"
 "$PY" -m corobot_env.cli eval --policy "ppo:$SRC.zip" --suite campus-hard --episodes 20 \
   --out "$RUN/eval-campus-hard"
+# the policy `--policy ppo` picks now (the newest shipped; an earlier ppo-corpus included)
 OLD=$("$PY" -c "from corobot_env.baselines.rl.checkpoints import shipped_policies as s; \
-print(next((str(p)[:-4] for p in s('ppo') if p.stem != '$NAME'), ''))")
+print(next((str(p)[:-4] for p in s('ppo')), ''))")
 if [ -n "$OLD" ] && [ "${SHIP_ANYWAY:-0}" != 1 ]; then
   "$PY" -m corobot_env.cli eval --policy "ppo:$OLD.zip" --suite corpus-hard --out "$RUN/eval-old"
   if ! "$PY" -c "import json,sys; r=lambda d: json.load(open(d+'/eval.json'))['successes']; \
