@@ -72,7 +72,8 @@ def main(argv: list[str]) -> int:
         parser.error(f"--variant is not JSON: {exc}")
     if args.warmup > 0:
         run(args.config, args.warmup, {})  # numba, torch and the world caches warm for all runs
-    for variant in [{}, *variants]:
+    runs: list[dict[str, Any]] = [{}, *variants]
+    for variant in runs:
         print(run(args.config, args.steps, variant), flush=True)
     return 0
 
