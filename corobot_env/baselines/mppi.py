@@ -224,6 +224,10 @@ def _rollouts_py(
     lip, n_disc = f(0.0), 1
     if w.shape[0] > 12:
         lip, n_disc = f(w[11]), int(w[12])
+    offs = np.zeros(max(n_disc, 1), dtype=np.float32)  # the discs' offsets, m (forward +)
+    for q in range(n_disc):
+        offs[q] = f(w[13 + q]) if w.shape[0] > 13 + q else f(0.0)
+    lip_res, half = lip * f(res), f(0.5)
     for k in prange(k_n):
         x = np.uint64(_seed_stream(seed, k))  # (np.uint64: a no-op compiled, a type in Python)
         x, xl, xr = _next_pair(x, qtab)
@@ -262,14 +266,14 @@ def _rollouts_py(
             jj = min(max(j, 0), wd - 1)
             c = f(1e9)
             for q in range(n_disc):
-                off = f(w[13 + q]) if w.shape[0] > 13 else f(0.0)
-                fi = gi0 + (n + off * ch) * inv_res
-                fj = gj0 + (e + off * sh) * inv_res
+                fi = gi0 + (n + offs[q] * ch) * inv_res
+                fj = gj0 + (e + offs[q] * sh) * inv_res
                 iq = int(math.floor(fi))  # noqa: RUF046
                 jq = int(math.floor(fj))  # noqa: RUF046
                 cq = f(0.0)
                 if 0 <= iq < h and 0 <= jq < wd:
-                    cq = clear[iq, jq] - lip * f(res * math.hypot(fi - iq - 0.5, fj - jq - 0.5))
+                    di, dj = fi - f(iq) - half, fj - f(jq) - half
+                    cq = clear[iq, jq] - lip_res * f(math.sqrt(di * di + dj * dj))
                 c = min(c, cq)
             if hit or c < foot:
                 hit = True
@@ -302,9 +306,11 @@ def _weighted_py(out_u: F32, weights: F64, u: F32) -> None:  # pragma: no cover 
 
 
 _rollouts: Any = None
+_rollout_one: Any = None  # the same kernel serial: one noise-free rollout starts no threads
 _weighted: Any = _weighted_py
 if HAVE_NUMBA:
     _rollouts = njit(cache=True, parallel=True, fastmath=True)(_rollouts_py)
+    _rollout_one = njit(cache=True, fastmath=True)(_rollouts_py)
     _weighted = njit(cache=True)(_weighted_py)
 
 
@@ -347,6 +353,24 @@ def body_discs(context: PolicyContext, n: int) -> tuple[float, list[float]]:
     length, width = drive.length_m, drive.width_m
     offsets = [0.5 * length * ((2 * k + 1) / n - 1.0) for k in range(n)]
     return math.hypot(0.5 * length / n, 0.5 * width), offsets
+
+
+class _Within:
+    """Sensed points (isolevel 0) read as ``min(distance, upper_m)``: a bounded tree search.
+
+    The fields need the clearance only up to ``upper_m`` (every cell beyond costs the same and
+    passes every check), and a bounded nearest-neighbour search over a grid of queries is
+    several times cheaper than an unbounded one on a cluttered map.
+    """
+
+    def __init__(self, points: Any, upper_m: float) -> None:
+        self.points, self.upper_m = points, float(upper_m)
+
+    def distance(self, ned: F64) -> F64:
+        """(..., 3) NED points → (...,) the distance to the nearest point, at most ``upper_m``."""
+        within = getattr(self.points, "raw_distance_within", None)
+        d = within(ned, self.upper_m) if within is not None else self.points.distance(ned)
+        return np.asarray(np.minimum(d, self.upper_m), dtype=np.float64)
 
 
 class MPPIPolicy(ObstacleFieldPolicy):
@@ -461,6 +485,16 @@ class MPPIPolicy(ObstacleFieldPolicy):
         v = 0.5 * abs(float(wheels[0] + wheels[1]))
         return wheels * (cap / v) if v > cap else wheels
 
+    def _field_reach_m(self) -> float:
+        """How far the fields need the clearance, m: every cell beyond looks the same to them.
+
+        The cost-to-go's inflation ends ``soft_clearance_m`` beyond the margin, the speed cap
+        ``slow_band_m`` beyond the hard check; two cells more for the lattice.
+        """
+        gp = self.global_planner.params
+        band = max(gp.soft_clearance_m, self.params.slow_band_m)
+        return self._margin_m() + band + 2.0 * gp.resolution_m
+
     def _fields(self, pose: F64, goal: F64) -> None:
         margin = self._margin_m()
         online = self.context.map_access == "online"
@@ -470,8 +504,8 @@ class MPPIPolicy(ObstacleFieldPolicy):
             prior = self.obstacles.prior
             use_prior = prior is not None and self.params.unknown_blocked
             cmap: Any = prior if use_prior else _NoUnknown(prior)
-            if online and len(self.obstacles.sensed):
-                cmap = _NoUnknown(self.obstacles.sensed)  # the field knows the scans seen
+            if online and len(self.obstacles.sensed):  # the field knows the scans seen
+                cmap = _NoUnknown(_Within(self.obstacles.sensed, self._field_reach_m()))
             self.field = self.global_planner.field(
                 cmap, pose[:2], goal, margin_m=margin, z_ned_m=self.context.z_ned_m
             )
@@ -545,7 +579,7 @@ class MPPIPolicy(ObstacleFieldPolicy):
         """``u`` (T, 2) rolled out without noise: its clipped controls and its cost."""
         one_u = np.empty((1, *u.shape), dtype=np.float32)
         one_cost = np.empty(1)
-        kernel: Any = _rollouts if _rollouts is not None else _rollouts_numpy
+        kernel: Any = _rollout_one if _rollout_one is not None else _rollouts_numpy
         kernel(
             *args[:2],
             np.ascontiguousarray(u, dtype=np.float32),

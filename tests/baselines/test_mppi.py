@@ -192,3 +192,27 @@ def test_the_speed_cap_slows_near_the_hard_check_and_not_in_the_open():
         else:
             assert 0.5 * wheels.sum() == pytest.approx(cap, abs=0.02)
             assert wheels[0] == pytest.approx(wheels[1])  # same curvature
+
+
+def test_the_fields_read_the_sensed_points_bounded_at_their_reach():
+    from corobot_env.baselines.maps import PointClearanceMap
+    from corobot_env.baselines.mppi import _Within
+
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(-5, 5, (400, 2)), np.zeros(400)])
+    cloud = PointClearanceMap(pts, planar=True)
+    q = np.column_stack([rng.uniform(-6, 6, (300, 2)), np.zeros(300)])
+    near = _Within(cloud, 0.4).distance(q)
+    assert np.allclose(near, np.minimum(cloud.distance(q), 0.4))  # exact below, capped above
+
+
+def test_the_serial_kernel_of_the_plan_check_matches_the_parallel_one():
+    from corobot_env.baselines.mppi import _rollout_one
+
+    if _rollouts is None:
+        pytest.skip("numba not installed: only the Python rollouts exist")
+    head, extra, out_a = _kernel_args(k=1)
+    out_b, cost_a, cost_b = out_a.copy(), np.empty(1), np.empty(1)
+    _rollouts(*head, *extra, out_a, cost_a)
+    _rollout_one(*head, *extra, out_b, cost_b)
+    assert np.allclose(out_a, out_b, atol=1e-6) and np.allclose(cost_a, cost_b, rtol=1e-5)
