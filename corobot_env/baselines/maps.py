@@ -205,7 +205,7 @@ class PointClearanceMap:
         self._main = np.empty((0, self._dim))
         self._recent = np.empty((0, self._dim))
         self._pending: list[FloatArray] = []
-        self._keys = np.empty(0, dtype=np.int64)
+        self._keys: set[int] = set()  # packed keys of the voxels kept
         self._main_tree: cKDTree | None = None
         self._recent_tree: cKDTree | None = None
         self.insert_points(points)
@@ -246,12 +246,12 @@ class PointClearanceMap:
         if self._dim == 3:
             key = key | cells[:, 2]
         key, first = np.unique(key, return_index=True)
-        seen = np.zeros(key.shape, dtype=bool)
-        if self._keys.size:
-            pos = np.minimum(np.searchsorted(self._keys, key), self._keys.size - 1)
-            seen = self._keys[pos] == key
-        self._keys = np.union1d(self._keys, key[~seen])
-        return pts[first[~seen]]
+        # the voxels kept so far in a set: a scan's few hundred look-ups, where a sorted array
+        # was re-sorted whole (union1d) for every scan
+        kept = self._keys
+        fresh = np.fromiter((k not in kept for k in key.tolist()), dtype=bool, count=key.size)
+        kept.update(key[fresh].tolist())
+        return pts[first[fresh]]
 
     def _sync(self) -> None:
         """Move pending points into the recent tree, merging into the main tree when large."""
