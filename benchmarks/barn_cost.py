@@ -81,7 +81,9 @@ def main(argv: list[str] | None = None) -> int:
 
     worlds = [w for w in args.worlds.split(",") if w]
     policies = [p for p in args.policies.split(",") if p]
-    print(f"load average at the start: {_load()}")
+    import numba
+
+    print(f"load average at the start: {_load()}; numba threads {numba.get_num_threads()}")
     cold, warm = world_build_s(worlds[0])
     print(f"world build {worlds[0]}: {cold:.2f} s with an empty cache, {warm:.2f} s cached")
     suite = load_suite("barn")

@@ -149,6 +149,8 @@ class GuidedRHCPolicy(RHCPolicy):
         online_map_factory: as :class:`~.rhc_policy.RHCPolicy`.
     """
 
+    tuning_name = "rhc"
+
     def __init__(
         self,
         params: RHCParams | None = None,

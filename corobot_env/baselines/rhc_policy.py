@@ -52,6 +52,12 @@ class RHCPolicyParams:
     replan_timeout_s: float = 20.0  # replan when the executed points take longer than this, s
     wait_periods: int = 5  # control periods to hold / look after a failed replan
     look_speed: float = 0.3  # turn-to-look wheel speed, fraction of v_max (online map only)
+    # online map: stop before turning on the spot to look (a turn commanded at speed keeps the
+    # outer wheel driving the robot on towards what stopped the plan)
+    brake_before_look: bool = False
+    # online map: the speed towards the nearest mapped surface is capped so that it would
+    # take at least this long to reach the footprint at that speed (0: off), s
+    contact_time_s: float = 0.0
     voxel_m: float = 0.05  # online map keeps one scan point per voxel of this size, m
     check_blocked: bool = True  # replan as soon as the rest of the plan is no longer clear
     localize: Literal["scan", "none"] = "scan"  # correct the fused pose by scan-to-map matching
@@ -82,6 +88,8 @@ class RHCPolicyParams:
             raise BaselineError(f"replan_timeout_s={self.replan_timeout_s} must be > 0")
         if not (isinstance(self.wait_periods, int) and self.wait_periods >= 1):
             raise BaselineError(f"wait_periods={self.wait_periods} must be an integer ≥ 1")
+        if not (math.isfinite(self.contact_time_s) and self.contact_time_s >= 0.0):
+            raise BaselineError(f"contact_time_s={self.contact_time_s} must be finite and ≥ 0")
         if not (0.0 <= self.look_speed <= 1.0):
             raise BaselineError(f"look_speed={self.look_speed} must be in [0, 1]")
         if not (math.isfinite(self.voxel_m) and self.voxel_m >= 0.0):
@@ -130,6 +138,9 @@ class RHCPolicy:
             ``insert_points`` or ``insert`` of (N, 3) NED points.
     """
 
+    #: the key of the robot profile's ``tuning`` for :class:`RHCPolicyParams` (registry name)
+    tuning_name = "rhc-thesis"
+
     def __init__(
         self,
         params: RHCParams | None = None,
@@ -140,12 +151,11 @@ class RHCPolicy:
     ) -> None:
         self._base_params = params if params is not None else RHCParams()
         self._base_pi = controller if controller is not None else PIParams()
-        self.settings = settings if settings is not None else RHCPolicyParams()
+        self._base_settings = settings if settings is not None else RHCPolicyParams()
+        self.settings = self._base_settings
         self._factory = online_map_factory
         self.planner = RHCPlanner(self._base_params)
-        self.localizer = (
-            Localizer(self.settings.localizer) if self.settings.localize == "scan" else None
-        )
+        self.localizer: Localizer | None = None
         self._start_episode(PolicyContext())
 
     # ---------------------------------------------------------------- protocol
@@ -155,6 +165,14 @@ class RHCPolicy:
 
     def _start_episode(self, ctx: PolicyContext) -> None:
         self.context = ctx
+        # the robot profile's tuning of the closed-loop settings (``tuning[tuning_name]``)
+        self.settings = ctx.tuned(self._base_settings, self.tuning_name)
+        if self.settings.localize != "scan":
+            self.localizer = None
+        elif self.localizer is None or self.localizer.params != self.settings.localizer:
+            self.localizer = Localizer(self.settings.localizer)
+        self._last_fused: npt.NDArray[np.float64] | None = None
+        self.speed_mps = 0.0  # the fused pose's speed over the last control period, m/s
         params = dataclasses.replace(
             self._base_params,
             footprint_radius_m=ctx.footprint_radius_m,
@@ -213,7 +231,36 @@ class RHCPolicy:
             self._replan(pos, psi, goal)
             if self._hold > 0:
                 return self._look_action()
-        return command_to_action(self.controller.step(pos, psi), self.context.v_max_mps)
+        action = command_to_action(self.controller.step(pos, psi), self.context.v_max_mps)
+        return self._contact_capped(action, pos, psi)
+
+    def _contact_capped(
+        self, action: npt.NDArray[np.float32], pos: npt.NDArray[np.float64], psi: float
+    ) -> npt.NDArray[np.float32]:
+        """``action`` scaled down (same curvature) to the speed ``contact_time_s`` allows.
+
+        The closing speed on the nearest mapped surface, ``v·(−∂c/∂s)`` (c: the map's
+        distance at the position, s: along the heading; a distance field's slope is in
+        [−1, 1]), may be at most ``(c − footprint) / contact_time_s``: heading straight at a
+        surface 0.1 m beyond the footprint at 0.5 s, 0.2 m/s; along a wall, no cap. So the
+        last metres before a surface are driven slowly enough for the next plans, and a stop,
+        to act on what the map and the pose get wrong by a few centimetres.
+        """
+        tau = self.settings.contact_time_s
+        vmax = self.context.v_max_mps
+        v = 0.5 * float(action[0] + action[1]) * vmax
+        if tau <= 0.0 or v <= 0.0 or self.context.map_access != "online":
+            return action
+        h = self.planner.params.densify_step_m
+        c, s = math.cos(psi), math.sin(psi)
+        pts = np.array([pos, [pos[0] + h * c, pos[1] + h * s, pos[2]]], dtype=np.float64)
+        d = np.asarray(self.map.distance(pts), dtype=np.float64).reshape(-1)
+        slope = (d[1] - d[0]) / h
+        if not (np.all(np.isfinite(d)) and slope < 0.0):
+            return action
+        room = max(float(d[0]) - self.planner.params.footprint_radius_m, 0.0)
+        allowed = room / tau / -slope
+        return action if v <= allowed else (action * (allowed / v)).astype(np.float32)
 
     def overlay(self) -> Overlay:
         """Planned (current plan), executed (all handed to the controller) and travelled."""
@@ -255,6 +302,10 @@ class RHCPolicy:
     def _localized(self, observation: Observation) -> tuple[npt.NDArray[np.float64], float]:
         """The planner's position (N, E, D m) and yaw (rad): fused, or scan-corrected."""
         pos, psi = self._pose(observation)
+        if self._last_fused is not None:
+            step = float(np.hypot(*(pos[:2] - self._last_fused[:2])))
+            self.speed_mps = step / self.context.control_period_s
+        self._last_fused = pos.copy()
         if self.localizer is not None:
             pose = self.localizer.correct(observation, self.context, self.map)
             pos, psi = np.array([pose[0], pose[1], pos[2]]), float(pose[2])
@@ -383,8 +434,14 @@ class RHCPolicy:
             return np.zeros(2, dtype=np.float32)
         if self.last_plan.status is PlanStatus.AT_GOAL:
             return np.zeros(2, dtype=np.float32)
+        if self.settings.brake_before_look and self.speed_mps > _STILL_MPS:
+            return np.zeros(2, dtype=np.float32)  # stop first, then turn on the spot
         s = self.settings.look_speed * self._look_sign
         return np.array([s, -s], dtype=np.float32)
+
+
+#: below this fused speed the robot counts as standing (``brake_before_look``), m/s
+_STILL_MPS = 0.05
 
 
 def _map_size(cmap: Any) -> int:

@@ -277,3 +277,61 @@ def test_sb3_policy_refuses_a_plain_sb3_save_with_pickled_statistics(tmp_path):
         SB3Policy.load(str(tmp_path / "ppo.zip"), "PPO", str(tmp_path / "vecnorm.pkl"))
     with pytest.raises(RLError, match=str(tmp_path)):
         SB3Policy.load(str(tmp_path / "ppo.zip"), "PPO")  # no sidecar: nothing says what it is
+
+
+def _jackal_like(**changes):
+    ctx = PolicyContext(goal_ned=(8.0, 0.0, 0.0), map_access="online", v_max_mps=2.0)
+    policy = RHCPolicy(settings=RHCPolicyParams(**changes))
+    policy.reset(context=ctx)
+    return policy
+
+
+def test_the_contact_cap_slows_the_approach_to_a_surface_and_not_the_pass_along_it():
+    policy = _jackal_like(contact_time_s=0.5)
+    r = policy.planner.params.footprint_radius_m
+    wall = np.array([[1.0 + r + 0.1, e, 0.0] for e in np.arange(-3, 3, 0.02)])  # 0.1 m ahead
+    policy.map.insert_points(wall)
+    full = np.array([0.5, 0.5], dtype=np.float32)  # 1 m/s straight on
+    pos = np.array([1.0, 0.0, 0.0])
+    head_on = policy._contact_capped(full, pos, 0.0)
+    v = 0.5 * float(head_on.sum()) * 2.0
+    assert v == pytest.approx(0.1 / 0.5, rel=0.05)  # (clearance − footprint) / 0.5 s
+    along = policy._contact_capped(full, pos, np.pi / 2)  # parallel to the wall
+    np.testing.assert_array_equal(along, full)
+    turn = np.array([0.8, 0.4], dtype=np.float32)
+    capped = policy._contact_capped(turn, pos, 0.0)
+    assert capped[0] / capped[1] == pytest.approx(2.0)  # the same curvature, slower
+    off = _jackal_like()  # the default (the Corobot's): no cap
+    off.map.insert_points(wall)
+    np.testing.assert_array_equal(off._contact_capped(full, pos, 0.0), full)
+
+
+def test_a_failed_plan_stops_the_robot_before_it_turns_to_look():
+    ang = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    ring = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(ang.size)])
+    policy = RHCPolicy(settings=RHCPolicyParams(wait_periods=3, brake_before_look=True))
+    policy.reset(context=PolicyContext(goal_ned=(0.0, -8.0, 0.0), map_access="online"))
+    policy.map.insert_points(ring)
+    moving = policy.act(obs_at((0, 0, 0), (0, -8), ring))  # the first pose: no speed yet
+    np.testing.assert_allclose(moving, [-0.3, 0.3], atol=1e-7)
+    policy.act(obs_at((0.05, 0, 0), (0, -8), ring))  # 0.5 m/s on the fused pose
+    np.testing.assert_allclose(policy.act(obs_at((0.1, 0, 0), (0, -8), ring)), [0.0, 0.0])
+    still = policy.act(obs_at((0.1, 0, 0), (0, -8), ring))  # stood still: looks again
+    assert abs(float(still[0])) > 0.0
+
+
+def test_the_jackal_profile_tunes_the_guided_rhc_only():
+    from corobot_env.baselines.registry import make_policy
+    from corobot_env.envs.robots import robot_profile
+
+    jackal = PolicyContext(robot="jackal", v_max_mps=2.0, safety_margin_m=0.03)
+    block = robot_profile("jackal").tuning["rhc"]
+    guided = make_policy("rhc")
+    guided.reset(0, context=jackal)
+    assert guided.settings.contact_time_s == block["contact_time_s"] > 0.0
+    assert guided.settings.brake_before_look
+    guided.reset(0, context=PolicyContext())  # the Corobot again: the defaults
+    assert guided.settings == RHCPolicyParams()
+    thesis = make_policy("rhc-thesis")
+    thesis.reset(0, context=jackal)
+    assert thesis.settings == RHCPolicyParams()
