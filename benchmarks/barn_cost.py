@@ -56,12 +56,20 @@ def world_build_s(name: str) -> tuple[float, float]:
 
 
 def bench_steps(dirs: list[str]) -> dict[str, float]:
-    """Mean steps per episode of each policy in bench folders' ``episodes.csv``."""
+    """Mean steps per episode of each policy in bench folders' ``episodes.csv``.
+
+    A policy's figure pools the episodes of every folder that has it, except that a folder
+    whose name starts with ``=`` replaces what the folders before it gave for its policies
+    (``--steps-from OLD =NEW``: the policies NEW ran are measured there, the rest in OLD).
+    """
     steps: dict[str, list[float]] = {}
     for d in dirs:
-        with open(Path(d) / "episodes.csv", newline="") as fh:
+        fresh: dict[str, list[float]] = {}
+        with open(Path(d.removeprefix("=")) / "episodes.csv", newline="") as fh:
             for row in csv.DictReader(fh):
-                steps.setdefault(row["policy"], []).append(float(row["steps"]))
+                fresh.setdefault(row["policy"], []).append(float(row["steps"]))
+        for pol, v in fresh.items():
+            steps[pol] = v if d.startswith("=") else steps.get(pol, []) + v
     return {p: sum(v) / len(v) for p, v in steps.items()}
 
 
