@@ -19,6 +19,8 @@ ValueError: box: unknown keys ['sise_m']; known: ['size_m']
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
@@ -27,7 +29,14 @@ T = TypeVar("T")
 #: The default message: ``where`` and the two sorted lists.
 UNKNOWN_KEYS = "{where}: unknown keys {unknown}; known: {known}"
 
-__all__ = ["UNKNOWN_KEYS", "check_keys", "field_names", "from_mapping", "lists_to_tuples"]
+__all__ = [
+    "UNKNOWN_KEYS",
+    "check_keys",
+    "field_names",
+    "from_mapping",
+    "lists_to_tuples",
+    "require_numbers",
+]
 
 
 def field_names(cls: Any) -> list[str]:
@@ -71,3 +80,29 @@ def from_mapping(
     """``cls(**data)`` after :func:`check_keys`, with lists turned into tuples."""
     check_keys(cls, data, error, where, message)
     return cls(**lists_to_tuples(data))
+
+
+def require_numbers(
+    obj: Any,
+    error: type[Exception],
+    *,
+    positive: tuple[str, ...] = (),
+    non_negative: tuple[str, ...] = (),
+    finite: tuple[str, ...] = (),
+) -> None:
+    """Raise ``error`` naming the first field of ``obj`` that is not the number it must be.
+
+    ``positive`` fields must be finite and > 0, ``non_negative`` finite and ≥ 0, ``finite``
+    just finite. The message reads ``<Class>.<field> must be a finite number > 0, got <value>``.
+    """
+    rules = (
+        (positive, "a finite number > 0", lambda x: x > 0),
+        (non_negative, "a finite number ≥ 0", lambda x: x >= 0),
+        (finite, "finite", lambda x: True),
+    )
+    for names, what, ok in rules:
+        for name in names:
+            value = getattr(obj, name)
+            good = isinstance(value, numbers.Real) and not isinstance(value, bool)
+            if not (good and math.isfinite(value) and ok(value)):
+                raise error(f"{type(obj).__name__}.{name} must be {what}, got {value!r}")

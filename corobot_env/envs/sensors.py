@@ -18,14 +18,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.records import require_numbers
 from corobot_env.core.timebase import NS_PER_S
 from corobot_env.envs.kinematics import DiffDriveParams, ModelError
 from corobot_env.fusion.estimator import EstimatorParams
-from corobot_env.fusion.noise import gauss_markov_step, ins_attitude, ins_yaw
+from corobot_env.fusion.noise import GpsNoise, InsNoise, gauss_markov_step, ins_attitude, ins_yaw
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -51,14 +53,6 @@ __all__ = [
 def _need(ok: bool, message: str) -> None:
     if not ok:
         raise ModelError(message)
-
-
-def _non_negative(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        _need(
-            math.isfinite(value) and value >= 0,
-            f"{owner}.{name} must be a finite number ≥ 0, got {value!r}",
-        )
 
 
 def due_times(t_prev_ns: int, t_now_ns: int, rate_hz: float) -> IntArray:
@@ -100,13 +94,12 @@ class EncoderParams:
     slip_bias: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("ticks_per_m_left", "ticks_per_m_right"):
-            value = getattr(self, name)
-            _need(
-                math.isfinite(value) and value > 0,
-                f"EncoderParams.{name} must be > 0 (Corobot: ~9400), got {value!r}",
-            )
-        _non_negative("EncoderParams", slip_var_per_m=self.slip_var_per_m)
+        require_numbers(
+            self,
+            ModelError,
+            positive=("ticks_per_m_left", "ticks_per_m_right"),
+            non_negative=("slip_var_per_m",),
+        )
         _need(
             math.isfinite(self.slip_bias) and abs(self.slip_bias) < 0.5,
             f"EncoderParams.slip_bias must be in (-0.5, 0.5), got {self.slip_bias!r}",
@@ -172,34 +165,33 @@ def encoder_wheel_speeds(
 
 # -- INS -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class InsParams:
+class InsParams(InsNoise):
     """MicroStrain 3DM-GX3-45 attitude output (assumed noise levels; see docs/env-models.md).
 
+    The white errors are fusion's :class:`~corobot_env.fusion.noise.InsNoise` (the model the
+    synthetic INS of planar logs uses too); this adds the rate and the walking yaw bias.
+
     Attributes:
+        roll_pitch_sigma_rad: white σ of roll and pitch, rad (from ``InsNoise``).
+        yaw_sigma_rad: white σ of yaw, rad (from ``InsNoise``).
         rate_hz: output rate, Hz (the thesis logged ~50 Hz).
-        roll_pitch_sigma_rad: white σ of roll and pitch, rad.
-        yaw_sigma_rad: white σ of yaw, rad.
         yaw_bias0_sigma_rad: σ of the yaw bias drawn at reset, rad (magnetic/alignment error).
         yaw_bias_walk_rad_per_sqrt_s: random walk of the yaw bias, rad/√s.
     """
 
+    error: ClassVar[type[Exception]] = ModelError
+
     rate_hz: float = 50.0
-    roll_pitch_sigma_rad: float = math.radians(0.2)
-    yaw_sigma_rad: float = math.radians(0.5)
     yaw_bias0_sigma_rad: float = math.radians(1.0)
     yaw_bias_walk_rad_per_sqrt_s: float = math.radians(0.02)
 
     def __post_init__(self) -> None:
-        _need(
-            math.isfinite(self.rate_hz) and self.rate_hz > 0,
-            f"InsParams.rate_hz must be > 0, got {self.rate_hz!r}",
-        )
-        _non_negative(
-            "InsParams",
-            roll_pitch_sigma_rad=self.roll_pitch_sigma_rad,
-            yaw_sigma_rad=self.yaw_sigma_rad,
-            yaw_bias0_sigma_rad=self.yaw_bias0_sigma_rad,
-            yaw_bias_walk_rad_per_sqrt_s=self.yaw_bias_walk_rad_per_sqrt_s,
+        super().__post_init__()
+        require_numbers(
+            self,
+            ModelError,
+            positive=("rate_hz",),
+            non_negative=("yaw_bias0_sigma_rad", "yaw_bias_walk_rad_per_sqrt_s"),
         )
 
 
@@ -288,47 +280,37 @@ class InsSim:
 
 # -- GPS -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class GpsParams:
+class GpsParams(GpsNoise):
     """GlobalSat BU-353 position fixes in local NED.
 
-    The error per axis is a first-order Gauss–Markov process (stationary σ ``markov_sigma_m``,
-    correlation time ``markov_tau_s``) plus white noise ``white_sigma_m``: the slowly wandering
-    error of a consumer receiver. ``enabled=False`` models an indoor world: no fixes at all.
+    The error per axis is fusion's :class:`~corobot_env.fusion.noise.GpsNoise` (the model the
+    synthetic GPS of planar logs uses too): a first-order Gauss–Markov process (stationary σ
+    ``markov_sigma_m``, correlation time ``markov_tau_s``) plus white noise ``white_sigma_m``,
+    the slowly wandering error of a consumer receiver. This adds the rate, dropouts and a
+    switch: ``enabled=False`` models an indoor world, no fixes at all.
 
     Attributes:
+        markov_sigma_m: stationary σ of the correlated error, m, per axis (from ``GpsNoise``).
+        markov_tau_s: its correlation time, s (from ``GpsNoise``).
+        white_sigma_m: white σ per fix and axis, m (from ``GpsNoise``).
         enabled: whether the receiver produces fixes.
         rate_hz: fix rate, Hz (the BU-353 gives 1 Hz).
-        markov_sigma_m: stationary σ of the correlated error, m, per axis.
-        markov_tau_s: its correlation time, s.
-        white_sigma_m: white σ per fix and axis, m.
         dropout_prob: probability that a due fix is missing.
     """
 
+    error: ClassVar[type[Exception]] = ModelError
+
     enabled: bool = True
     rate_hz: float = 1.0
-    markov_sigma_m: float = 2.0
-    markov_tau_s: float = 60.0
-    white_sigma_m: float = 0.5
     dropout_prob: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("rate_hz", "markov_tau_s"):
-            value = getattr(self, name)
-            _need(
-                math.isfinite(value) and value > 0, f"GpsParams.{name} must be > 0, got {value!r}"
-            )
-        _non_negative(
-            "GpsParams", markov_sigma_m=self.markov_sigma_m, white_sigma_m=self.white_sigma_m
-        )
+        super().__post_init__()
+        require_numbers(self, ModelError, positive=("rate_hz",))
         _need(
             0.0 <= self.dropout_prob <= 1.0,
             f"GpsParams.dropout_prob must be in [0, 1], got {self.dropout_prob!r}",
         )
-
-    @property
-    def total_sigma_m(self) -> float:
-        """Stationary σ of the whole error per axis, m."""
-        return math.hypot(self.markov_sigma_m, self.white_sigma_m)
 
 
 @dataclass(frozen=True)

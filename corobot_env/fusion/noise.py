@@ -15,6 +15,10 @@ the env's simulator, a slowly walking yaw bias), yaw wrapped into [−π, π):
 argument, so each caller keeps its own draw order; they work on Python floats (the env's hot
 path) and on arrays alike.
 
+Their parameters are one pair of classes, :class:`GpsNoise` and :class:`InsNoise`: the env's
+sensor parameters (:class:`~corobot_env.envs.sensors.GpsParams`, ``InsParams``) extend them
+with rates, dropouts and the INS bias, and :class:`~.synth.SynthNoise` holds one of each.
+
 >>> import numpy as np
 >>> float(gauss_markov_step(1.0, 0.0, 2.0, 60.0, 0.5))  # no time passed: unchanged
 1.0
@@ -23,16 +27,73 @@ path) and on arrays alike.
 from __future__ import annotations
 
 import math
-from typing import TypeVar
+from dataclasses import dataclass
+from typing import ClassVar, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.records import require_numbers
 from corobot_env.core.timebase import NS_PER_S
+from corobot_env.fusion.errors import LogError
 
 X = TypeVar("X", float, npt.NDArray[np.float64])
 
-__all__ = ["gauss_markov", "gauss_markov_step", "ins_attitude", "ins_yaw"]
+__all__ = ["GpsNoise", "InsNoise", "gauss_markov", "gauss_markov_step", "ins_attitude", "ins_yaw"]
+
+
+@dataclass(frozen=True)
+class GpsNoise:
+    """Horizontal error of a consumer GPS fix, per axis (N and E): Gauss–Markov + white.
+
+    The defaults are the env's GlobalSat BU-353 (docs/env-models.md says why).
+
+    Attributes:
+        markov_sigma_m: stationary σ of the correlated (Gauss–Markov) error, m, per axis.
+        markov_tau_s: its correlation time, s.
+        white_sigma_m: white σ per fix and axis, m.
+    """
+
+    #: The error type a bad value raises (each package's subclass names its own).
+    error: ClassVar[type[Exception]] = LogError
+
+    markov_sigma_m: float = 2.0
+    markov_tau_s: float = 60.0
+    white_sigma_m: float = 0.5
+
+    def __post_init__(self) -> None:
+        require_numbers(
+            self,
+            self.error,
+            positive=("markov_tau_s",),
+            non_negative=("markov_sigma_m", "white_sigma_m"),
+        )
+
+    @property
+    def total_sigma_m(self) -> float:
+        """Stationary σ of the whole error per axis, m."""
+        return math.hypot(self.markov_sigma_m, self.white_sigma_m)
+
+
+@dataclass(frozen=True)
+class InsNoise:
+    """White error of an INS's roll, pitch and yaw output (the measurement :func:`ins_attitude`).
+
+    The defaults are the env's MicroStrain 3DM-GX3-45 (assumed levels, docs/env-models.md).
+
+    Attributes:
+        roll_pitch_sigma_rad: white σ of roll and pitch, rad.
+        yaw_sigma_rad: white σ of yaw, rad.
+    """
+
+    #: The error type a bad value raises (each package's subclass names its own).
+    error: ClassVar[type[Exception]] = LogError
+
+    roll_pitch_sigma_rad: float = math.radians(0.2)
+    yaw_sigma_rad: float = math.radians(0.5)
+
+    def __post_init__(self) -> None:
+        require_numbers(self, self.error, non_negative=("roll_pitch_sigma_rad", "yaw_sigma_rad"))
 
 
 def gauss_markov_step(x: X, dt_s: float, sigma: float, tau_s: float, w: X) -> X:

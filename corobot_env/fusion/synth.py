@@ -24,18 +24,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from corobot_env.core.records import require_numbers
 from corobot_env.core.rotations import dcm_from_euler, euler_from_dcm, yaw_dcm
 from corobot_env.core.timebase import NS_PER_S
 from corobot_env.fusion import align
 from corobot_env.fusion.anchor import Anchor, planar_to_ned, with_synthetic_stamps
 from corobot_env.fusion.errors import LogError
 from corobot_env.fusion.geodesy import ned_to_geodetic
-from corobot_env.fusion.noise import gauss_markov, ins_attitude
+from corobot_env.fusion.noise import GpsNoise, InsNoise, gauss_markov, ins_attitude
 from corobot_env.fusion.rig import SensorRig
 from corobot_env.fusion.types import F64, I64, Attitude, GpsFixes, SensorLog
 
@@ -43,52 +44,61 @@ from corobot_env.fusion.types import F64, I64, Attitude, GpsFixes, SensorLog
 SYNTHETIC_SUFFIX = ".synthetic"
 
 
+#: Default horizontal GPS error of synthesised logs: 1 m Gauss–Markov over 30 s + 0.3 m white.
+SYNTH_GPS = GpsNoise(markov_sigma_m=1.0, markov_tau_s=30.0, white_sigma_m=0.3)
+#: Default INS error of synthesised logs: white 0.25° roll/pitch, 0.5° yaw.
+SYNTH_INS = InsNoise(roll_pitch_sigma_rad=math.radians(0.25), yaw_sigma_rad=math.radians(0.5))
+
+
 @dataclass(frozen=True)
 class SynthNoise:
     """Sensor errors of the synthesised streams (1-σ values).
 
+    The horizontal GPS and the INS errors are the classes of :mod:`.noise` that the env's
+    simulated sensors extend (``GpsParams``, ``InsParams``); only the values differ.
+
     Attributes:
-        gps_horizontal_m: N and E error, Gauss–Markov part, m.
-        gps_tau_s: correlation time of the Gauss–Markov errors, s.
-        gps_white_m: N and E white error, m (per fix).
-        gps_vertical_m: altitude error, Gauss–Markov (τ = 2 × gps_tau_s), m.
-        ins_roll_pitch_deg: white error of roll and pitch, deg.
-        ins_yaw_deg: white error of yaw, deg.
+        gps: N and E error: Gauss–Markov (σ, τ) + white, per fix.
+        gps_vertical_m: altitude error, Gauss–Markov (τ = 2 × ``gps.markov_tau_s``), m.
+        ins: white error of roll, pitch and yaw.
     """
 
-    gps_horizontal_m: float = 1.0
-    gps_tau_s: float = 30.0
-    gps_white_m: float = 0.3
+    gps: GpsNoise = SYNTH_GPS
     gps_vertical_m: float = 3.0
-    ins_roll_pitch_deg: float = 0.25
-    ins_yaw_deg: float = 0.5
+    ins: InsNoise = SYNTH_INS
 
     def __post_init__(self) -> None:
-        for key, value in asdict(self).items():
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise LogError(f"synth noise {key} = {value!r} must be a finite number >= 0")
-        if self.gps_tau_s <= 0:
-            raise LogError(f"synth noise gps_tau_s = {self.gps_tau_s} must be > 0")
+        if not (isinstance(self.gps, GpsNoise) and isinstance(self.ins, InsNoise)):
+            raise LogError(
+                f"synth noise: gps must be a GpsNoise and ins an InsNoise, "
+                f"got {type(self.gps).__name__} and {type(self.ins).__name__}"
+            )
+        require_numbers(self, LogError, non_negative=("gps_vertical_m",))
 
     @classmethod
     def none(cls) -> SynthNoise:
         """No noise at all (the fused chain then reproduces the poses)."""
-        return cls(0.0, 30.0, 0.0, 0.0, 0.0, 0.0)
+        return cls(GpsNoise(0.0, 30.0, 0.0), 0.0, InsNoise(0.0, 0.0))
 
     def scaled(self, factor: float) -> SynthNoise:
         """Every σ multiplied by ``factor`` (τ unchanged)."""
         if not (math.isfinite(factor) and factor >= 0):
             raise LogError(f"noise scale {factor} must be a finite number >= 0")
-        d = {k: v * factor for k, v in asdict(self).items()}
-        d["gps_tau_s"] = self.gps_tau_s
-        return SynthNoise(**d)
+        g, i = self.gps, self.ins
+        return SynthNoise(
+            GpsNoise(g.markov_sigma_m * factor, g.markov_tau_s, g.white_sigma_m * factor),
+            self.gps_vertical_m * factor,
+            InsNoise(i.roll_pitch_sigma_rad * factor, i.yaw_sigma_rad * factor),
+        )
 
     def describe(self) -> str:
         """One line stating the noise model."""
+        g, i = self.gps, self.ins
         return (
-            f"GPS N/E Gauss-Markov sigma {self.gps_horizontal_m:g} m, tau {self.gps_tau_s:g} s "
-            f"+ white {self.gps_white_m:g} m; altitude Gauss-Markov {self.gps_vertical_m:g} m; "
-            f"INS white roll/pitch {self.ins_roll_pitch_deg:g} deg, yaw {self.ins_yaw_deg:g} deg"
+            f"GPS N/E Gauss-Markov sigma {g.markov_sigma_m:g} m, tau {g.markov_tau_s:g} s "
+            f"+ white {g.white_sigma_m:g} m; altitude Gauss-Markov {self.gps_vertical_m:g} m; "
+            f"INS white roll/pitch {math.degrees(i.roll_pitch_sigma_rad):g} deg, "
+            f"yaw {math.degrees(i.yaw_sigma_rad):g} deg"
         )
 
 
@@ -127,12 +137,13 @@ def _gps(
     att = align.slerp_rpy(t, rpy, times)
     R_B_G = np.swapaxes(dcm_from_euler(att[:, 0], att[:, 1], att[:, 2]), -1, -2)
     ant = pos + R_B_G @ rig.antenna_from_cm_body_m
+    gps = noise.gps
     for k in range(2):
-        ant[:, k] += gauss_markov(times, noise.gps_horizontal_m, noise.gps_tau_s, rng)
-        ant[:, k] += noise.gps_white_m * rng.standard_normal(times.size)
-    ant[:, 2] += gauss_markov(times, noise.gps_vertical_m, 2 * noise.gps_tau_s, rng)
+        ant[:, k] += gauss_markov(times, gps.markov_sigma_m, gps.markov_tau_s, rng)
+        ant[:, k] += gps.white_sigma_m * rng.standard_normal(times.size)
+    ant[:, 2] += gauss_markov(times, noise.gps_vertical_m, 2 * gps.markov_tau_s, rng)
     lla = ned_to_geodetic(ant, *anchor.origin_lla)
-    std = math.hypot(noise.gps_horizontal_m, noise.gps_white_m)
+    std = gps.total_sigma_m
     return GpsFixes(times, lla[:, 0], lla[:, 1], lla[:, 2], np.full(times.size, std))
 
 
@@ -192,8 +203,8 @@ def synthesise(
             ins[:, 1],
             ins[:, 2],
             (w[:, 0], w[:, 1], w[:, 2]),
-            math.radians(noise.ins_roll_pitch_deg),
-            math.radians(noise.ins_yaw_deg),
+            noise.ins.roll_pitch_sigma_rad,
+            noise.ins.yaw_sigma_rad,
         )
     )
     labels = _labels(timed, anchor, rig, gps_rate_hz, ins_rate_hz, noise, seed)

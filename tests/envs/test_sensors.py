@@ -17,6 +17,7 @@ from corobot_env.envs.sensors import (
     encoder_wheel_speeds,
     estimator_params_for,
 )
+from corobot_env.fusion.noise import GpsNoise, InsNoise
 
 
 def test_due_times_partition_the_timeline() -> None:
@@ -150,5 +151,16 @@ def test_params_validation() -> None:
         GpsParams(markov_tau_s=0.0)
     with pytest.raises(ModelError, match="dropout_prob"):
         GpsParams(dropout_prob=2.0)
+    with pytest.raises(ModelError, match=r"InsParams\.yaw_sigma_rad must be a finite number ≥ 0"):
+        InsParams(yaw_sigma_rad=-0.1)
     with pytest.raises(ModelError, match="finite"):
         WheelEncoderSim(EncoderParams()).step(float("nan"), 0.0, 0.1, np.random.default_rng(0))
+
+
+def test_sensor_params_extend_the_fusion_noise_classes() -> None:
+    # One parameter class per error model (fusion.noise), shared with the synthetic-log generator.
+    gps, ins = GpsParams(), InsParams()
+    assert isinstance(gps, GpsNoise) and isinstance(ins, InsNoise)
+    assert (gps.markov_sigma_m, gps.markov_tau_s, gps.white_sigma_m) == (2.0, 60.0, 0.5)
+    assert gps.total_sigma_m == pytest.approx(math.hypot(2.0, 0.5))
+    assert ins.roll_pitch_sigma_rad == pytest.approx(math.radians(0.2))

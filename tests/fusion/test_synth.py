@@ -9,6 +9,7 @@ import pytest
 
 from corobot_env.fusion import LogError, fuse, read_log, register
 from corobot_env.fusion.anchor import FREIBURG_ANCHOR, Anchor, with_synthetic_stamps
+from corobot_env.fusion.noise import GpsNoise, InsNoise
 from corobot_env.fusion.pipeline import fuse_report
 from corobot_env.fusion.rig import SensorRig
 from corobot_env.fusion.synth import (
@@ -128,10 +129,14 @@ def test_bad_parameters_raise(kwargs: dict, message: str) -> None:
 
 
 def test_bad_noise_and_poseless_logs_raise() -> None:
-    with pytest.raises(LogError, match="must be a finite number >= 0"):
-        SynthNoise(gps_white_m=-1.0)
-    with pytest.raises(LogError, match="gps_tau_s"):
-        SynthNoise(gps_tau_s=0.0)
+    with pytest.raises(LogError, match=r"GpsNoise\.white_sigma_m must be a finite number ≥ 0"):
+        SynthNoise(gps=GpsNoise(white_sigma_m=-1.0))
+    with pytest.raises(LogError, match="markov_tau_s"):
+        SynthNoise(gps=GpsNoise(markov_tau_s=0.0))
+    with pytest.raises(LogError, match=r"SynthNoise\.gps_vertical_m"):
+        SynthNoise(gps_vertical_m=float("nan"))
+    with pytest.raises(LogError, match="gps must be a GpsNoise"):
+        SynthNoise(gps=1.0)  # type: ignore[arg-type]
     with pytest.raises(LogError, match="noise scale"):
         SynthNoise().scaled(float("nan"))
     scans_only = SensorLog("x", "csv", scans=_circle_log().scans)
@@ -173,3 +178,14 @@ def test_real_scans_through_the_thesis_chain(freiburg: SensorLog, tmp_path: Path
         ),
     )
     assert np.median(np.linalg.norm(noisy.points - ref.points, axis=1)) > 0.3
+
+
+def test_synth_noise_holds_the_shared_noise_classes() -> None:
+    assert isinstance(SynthNoise().gps, GpsNoise) and isinstance(SynthNoise().ins, InsNoise)
+    assert SynthNoise().describe() == (
+        "GPS N/E Gauss-Markov sigma 1 m, tau 30 s + white 0.3 m; altitude Gauss-Markov 3 m; "
+        "INS white roll/pitch 0.25 deg, yaw 0.5 deg"
+    )
+    half = SynthNoise().scaled(0.5)
+    assert (half.gps.markov_sigma_m, half.gps.markov_tau_s, half.gps_vertical_m) == (0.5, 30.0, 1.5)
+    assert half.ins.yaw_sigma_rad == pytest.approx(math.radians(0.25))
