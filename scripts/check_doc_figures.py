@@ -6,16 +6,21 @@ Usage::
 
 A *measured figure* is a number read as an outcome: a load average, a time or rate with its
 unit (``12.3 s``, ``45 ms``, ``1,353 env steps/s``), a success count (``8/10``) or a share in
-per cent, in a block (a paragraph, a list item or a table) that also says it was measured
-(``measured``, ``load``, ``wall``, ``success``, ``took`` ...). A figure is *traced* when its
-block, the block before it or the section heading it sits under names a command (a
-backticked ``corobot …``, ``python …``, ``bash …`` or ``pytest …``) or points at
-``benchmarks/RESULTS.md`` (whose every section names the command that wrote it). Everything
-else is printed as ``FILE:LINE: figure: text``; the exit status is 1 when anything is printed.
+per cent, in a sentence (or a table column) that also says it was measured (``measured``,
+``load``, ``wall``, ``took``, ``success`` ...). Settings are not outcomes, by rule: a figure
+right after ``before``, ``within``, ``every``, ``up to``, ``for``, ``than``, ``=``, ``≥`` ...
+(``before 100 s``, ``3000 = 300 s``), right before ``moving``, ``window``, ``budget``,
+``goal`` ... (``a 30 s moving average``), a product of sizes (``7 × 21``) or a speed-up
+setting (``at 3×``). A figure is *traced* when its block, or a block above it in its section,
+or the section heading names a command (a backticked ``corobot …``, ``python …``,
+``bash …``, ``pytest …`` or a shipped script ``benchmarks/….py`` / ``scripts/….py``) or
+points at ``benchmarks/RESULTS.md`` (whose every section names the command that wrote it).
+Everything else is printed as ``FILE:LINE: figure: text``; the exit status is 1 when anything
+is printed.
 
-This is a reviewer's aid, not a proof: a parameter quoted with its unit (a 0.25 s commit period)
-sits in a block without outcome words and is not listed; a measured figure phrased without any
-of them would be missed. Read what it prints.
+This is a reviewer's aid, not a proof: that the named command's output contains the figure is
+for the reader to check (rerun it), and a measured figure phrased without any outcome word is
+missed. Read what it prints.
 """
 
 from __future__ import annotations
@@ -36,13 +41,31 @@ _FIGURE = re.compile(
     r")"
 )
 _OUTCOME = re.compile(
-    r"\b(measured|measures|load|wall|took|takes|success|succeeds|solves|fails|collisions?|"
-    r"timeouts?|throughput|speed-?up|faster|slower|median|mean|p95|SPL|CPU)\b",
+    r"\b(measured|measures|load|wall|took|takes|success|succeeds|solves|fails|collisions|"
+    r"timeouts|throughput|speed-?up|faster|slower|median|mean|p95|SPL|CPU)\b",
     re.IGNORECASE,
 )
 _COMMAND = re.compile(
     r"`[^`]*\b(corobot|python|python3|bash|pytest|\.venv/bin/\w+)\s[^`]*`|RESULTS\.md"
+    r"|`(?:benchmarks|scripts)/[\w/.-]+\.(?:py|sh)\b[^`]*`"
 )
+# Where a sentence (or a table cell) ends: . ; : ! ? before white space, or a cell's bar.
+_SENTENCE_END = re.compile(r"[.;:!?](?=\s|$)|\|")
+# A figure right after these words (or after "=", or a "N ×" product) states a setting,
+# threshold or conversion, not an outcome: "before 100 s", "every 1 s", "3000 = 300 s", "7 × 21".
+_SETTING_BEFORE = re.compile(
+    r"(?:\b(?:before|within|after|every|up\s+to|at\s+most|at\s+least|over|for|limit|default|"
+    r"period|timeout|lookahead|under|below|above|beyond|than)|[=≥≤<>≲])\s*~?$",
+    re.IGNORECASE,
+)
+# ... and so does one right before these words: "a 30 s moving average", "the 1 ms budget".
+_SETTING_AFTER = re.compile(
+    r"^\s*(?:moving|window|baseline|limit|period|timeout|budget|goal|cap|horizon)\b",
+    re.IGNORECASE,
+)
+# A speed-up factor after "at" ("at 3×") is a setting too.
+_FACTOR_SETTING = re.compile(r"\bat\s*$", re.IGNORECASE)
+_PRODUCT = re.compile(r"^\s?\d")
 # Figures that are not outcomes even in an outcome block: dates, versions, thesis figures.
 _NOT_A_RESULT = re.compile(r"^(?:\d{1,2}/\d{1,2}|24/7|1/\d)$")
 
@@ -101,22 +124,61 @@ def _is_table(lines: list[str]) -> bool:
 
 
 def untraced(path: Path) -> list[Untraced]:
-    """Every measured figure in ``path`` whose block, previous block or heading names no command."""
+    """Every measured figure in ``path`` with no command in its block or above it in its section."""
     found: list[Untraced] = []
-    previous = ""
+    heading, section = "", ""
     for block in blocks(path.read_text(encoding="utf-8")):
-        context = "\n".join((block.heading, previous, block.text))
-        previous = block.text
+        if block.heading != heading:
+            heading, section = block.heading, ""
+        section += "\n" + block.text
+        context = "\n".join((block.heading, section))
         if not _OUTCOME.search(block.text) or _COMMAND.search(context):
             continue
         for match in _FIGURE.finditer(block.text):
             figure = match.group(1)
-            if _NOT_A_RESULT.match(figure.replace(" ", "")):
+            if _NOT_A_RESULT.match(figure.replace(" ", "")) or not _is_outcome(block, match):
                 continue
             line = block.line + block.text.count("\n", 0, match.start())
             snippet = block.text.splitlines()[line - block.line].strip()
             found.append(Untraced(path, line, figure, snippet))
     return found
+
+
+def _sentence(text: str, start: int, end: int) -> str:
+    """The sentence (or table cell) of ``text`` that holds ``text[start:end]``."""
+    left = max((m.end() for m in _SENTENCE_END.finditer(text, 0, start)), default=0)
+    right = _SENTENCE_END.search(text, end)
+    return text[left : right.start() if right else len(text)]
+
+
+def _column_header(block: Block, start: int) -> str:
+    """For a table, the header cell above the cell at ``start`` (else "")."""
+    if not _is_table(block.text.splitlines()):
+        return ""
+    line_start = block.text.rfind("\n", 0, start) + 1
+    column = block.text.count("|", line_start, start)
+    cells = block.text.splitlines()[0].split("|")
+    return cells[column] if column < len(cells) else ""
+
+
+def _is_outcome(block: Block, match: re.Match[str]) -> bool:
+    """Whether the figure at ``match`` reads as an outcome rather than a setting.
+
+    An outcome has an outcome word in its sentence (or its table column's header) and is no
+    threshold, conversion or product of sizes (see ``_SETTING_BEFORE`` and ``_SETTING_AFTER``).
+    """
+    text, figure = block.text, match.group(1)
+    if figure.startswith("load"):
+        return True
+    sentence = _sentence(text, match.start(), match.end())
+    if not (_OUTCOME.search(sentence) or _OUTCOME.search(_column_header(block, match.start()))):
+        return False
+    if _SETTING_BEFORE.search(text[: match.start()]) or _SETTING_AFTER.match(text[match.end() :]):
+        return False
+    if figure.rstrip().endswith(("×", "x")):
+        before, after = text[: match.start()], text[match.end() :]
+        return not (_PRODUCT.match(after) or _FACTOR_SETTING.search(before))
+    return True
 
 
 def default_files() -> list[Path]:

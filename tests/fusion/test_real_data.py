@@ -53,6 +53,8 @@ def test_freiburg_cloud_occupies_about_108k_cells(freiburg: SensorLog) -> None:
     n = freiburg.scans.ranges.shape[1]
     linspace = _cells(register(_with_angles(freiburg, np.linspace(-np.pi / 2, np.pi / 2, n)), traj))
     mirrored = _cells(register(_with_angles(freiburg, -freiburg.scans.beam_angles), traj))
+    # Printed for docs/fusion.md (``pytest tests/fusion/test_real_data.py -s``).
+    print(f"freiburg 10 cm cells: ours {ours}, linspace {linspace}, mirrored {mirrored}")
     assert abs(linspace - CELLS_LINSPACE) <= 0.03 * CELLS_LINSPACE, linspace
     assert ours < 0.98 * linspace and ours < 0.5 * mirrored, (ours, linspace, mirrored)
 
@@ -88,6 +90,10 @@ def _heading_error_deg(log: SensorLog, rig: SensorRig) -> tuple[float, float, in
 def test_husky_imu_heading_agrees_with_gps_course(husky: SensorLog) -> None:
     rig = SensorRig.from_toml(shipped_rig_path("husky-test1"))
     err, bias, n = _heading_error_deg(husky, rig)
+    print(
+        f"husky heading vs GPS course: median |diff| {err:.1f} deg, "
+        f"signed {bias:+.1f} deg, {n} moving fixes"
+    )
     assert n > 400
     assert err < 20.0, (err, bias)
     # SOURCE.md found the course 113° ± 15° from the raw yaw, vs 104.8° from the config: the
@@ -103,6 +109,10 @@ def test_husky_imu_heading_agrees_with_gps_course(husky: SensorLog) -> None:
 def test_husky_body_attitude_is_level_after_the_mount_correction(husky: SensorLog) -> None:
     traj = fuse(husky, SensorRig.from_toml(shipped_rig_path("husky-test1")))
     roll, pitch = np.degrees(traj.rpy[:, 0]), np.degrees(traj.rpy[:, 1])
+    print(
+        f"husky body roll [{roll.min():.1f}, {roll.max():.1f}] deg, "
+        f"pitch [{pitch.min():.1f}, {pitch.max():.1f}] deg"
+    )
     # SOURCE.md: base roll in [-2.0, 4.1] deg and pitch in [-3.9, 4.4] deg
     assert roll.min() > -2.1 and roll.max() < 4.2
     assert pitch.min() > -4.0 and pitch.max() < 4.5
