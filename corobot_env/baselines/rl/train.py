@@ -155,6 +155,12 @@ def train(config: TrainConfig, out: str | Path, *, resume: str | Path | None = N
         else:
             model = _new_model(config, venv, tb)
             venv.seed(config.seed)
+        if tb is None:
+            # SB3's default logger makes a folder $TMPDIR/SB3-<time> even when it writes nothing:
+            # a logger without outputs writes nowhere (the run's files all go under ``out``).
+            from stable_baselines3.common.logger import Logger
+
+            model.set_logger(Logger(folder=None, output_formats=[]))
         remaining = config.timesteps - int(model.num_timesteps)
         if remaining <= 0:
             raise RLError(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -111,8 +112,15 @@ def test_same_seed_same_parameters_other_seed_other(make_config: Any, tmp_path: 
     assert not all(torch.equal(pa[k], pc[k]) for k in pa)
 
 
-def test_sac_trains_saves_loads_and_predicts(make_config: Any, tmp_path: Path) -> None:
-    result = train(make_config("sac", timesteps=2000), tmp_path)
+def test_sac_trains_saves_loads_and_predicts(
+    make_config: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scratch = tmp_path / "tmpdir"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where SB3's default logger writes
+    result = train(make_config("sac", timesteps=2000), tmp_path / "run")
+    assert list(scratch.glob("SB3-*")) == []  # no SB3-<time> log folder left behind
+    tmp_path = tmp_path / "run"
     assert result.model_path.name == "sac.zip" and result.num_timesteps >= 2000  # 4 × 2 envs
     env = _env()
     obs, _ = env.reset(seed=0)
