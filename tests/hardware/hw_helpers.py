@@ -5,7 +5,12 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+import numpy.typing as npt
+
+from corobot_env.hardware.adapter import CorobotHardware
+from corobot_env.hardware.emulators.emulated_robot import EmulatedRobot
 from corobot_env.hardware.emulators.transport import EmulatedDevice, EmulatorServer, LinkFaults
+from corobot_env.hardware.loop import open_devices
 
 
 @contextmanager
@@ -14,6 +19,21 @@ def serve(device: EmulatedDevice, kind: str = "pty", **faults: object) -> Iterat
     with EmulatorServer(device, kind=kind, faults=LinkFaults(**faults)) as server:  # type: ignore[arg-type]
         assert server.url.startswith(("/dev/", "socket://127.0.0.1:"))
         yield server
+
+
+def emulated_hardware(emu: EmulatedRobot, goal_ne: npt.ArrayLike) -> CorobotHardware:
+    """The adapter on a running emulator's devices (its robot file, clock, body and origin)."""
+    rf = emu.robot_file()
+    sources, enc, mot = open_devices(rf, emu.clock, body=emu.body)
+    return CorobotHardware(
+        rf,
+        sources=sources,
+        encoders=enc,
+        motors=mot,
+        goal_ne=goal_ne,
+        clock=emu.clock,
+        origin=emu.origin,
+    )
 
 
 class DevicePort:

@@ -8,6 +8,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from hw_helpers import emulated_hardware
 
 import corobot_env  # noqa: F401  (registers Corobot-RHC-v0)
 from corobot_env.baselines.rhc_policy import RHCPolicy
@@ -21,7 +22,7 @@ from corobot_env.hardware.clock import ManualClock, ScaledClock
 from corobot_env.hardware.emulators.emulated_robot import EmulatedRobot
 from corobot_env.hardware.emulators.robot import EmulatedCorobot
 from corobot_env.hardware.errors import HardwareError
-from corobot_env.hardware.loop import ControlLoop, open_devices
+from corobot_env.hardware.loop import ControlLoop
 from corobot_env.hardware.mip_codec import InsAttitude
 from corobot_env.hardware.nmea_device import GpsFix
 from corobot_env.hardware.robot_config import load_robot
@@ -285,17 +286,7 @@ def test_the_same_policy_object_runs_on_the_env_and_on_the_emulated_robot(env, t
     robot = load_robot("emulated")
     start, goal = np.array([1.0, 0.0, 0.0]), np.array([3.0, 0.5])
     with EmulatedRobot(world, start, robot, clock=ScaledClock(2.0)) as emu:
-        rf = emu.robot_file()
-        sources, enc, mot = open_devices(rf, emu.clock, body=emu.body)
-        hw = CorobotHardware(
-            rf,
-            sources=sources,
-            encoders=enc,
-            motors=mot,
-            goal_ne=goal,
-            clock=emu.clock,
-            origin=emu.origin,
-        )
+        hw = emulated_hardware(emu, goal)
 
         def check(k, obs, info, command):
             seen.append(env.observation_space.contains(obs))

@@ -12,13 +12,13 @@ import time
 
 import numpy as np
 import pytest
+from hw_helpers import emulated_hardware
 from scipy import ndimage
 from test_adapter import fake_hardware, thesis_rig_robot
 
 from corobot_env.cli import main
 from corobot_env.fusion.cloud import PointCloud
 from corobot_env.fusion.geodesy import ecef_to_ned, ned_to_ecef
-from corobot_env.hardware.adapter import CorobotHardware
 from corobot_env.hardware.clock import ManualClock, ScaledClock
 from corobot_env.hardware.emulators.emulated_robot import EmulatedRobot, EmulatorFaults
 from corobot_env.hardware.emulators.kill_drill import drill
@@ -280,17 +280,7 @@ def test_a_frozen_lidar_stops_the_emulated_robot_with_a_clear_message():
     world = load_world("small-test")
     faults = EmulatorFaults(scip=ScipFaults(freeze_after=60))
     with EmulatedRobot(world, [1.0, 0.0, 0.0], robot, clock=ScaledClock(2.0), faults=faults) as emu:
-        rf = emu.robot_file()
-        sources, enc, mot = open_devices(rf, emu.clock, body=emu.body)
-        hw = CorobotHardware(
-            rf,
-            sources=sources,
-            encoders=enc,
-            motors=mot,
-            goal_ne=[8.0, 0.0],
-            clock=emu.clock,
-            origin=emu.origin,
-        )
+        hw = emulated_hardware(emu, [8.0, 0.0])
         result = ControlLoop(hw, Scripted(speed=0.3), max_time_s=20.0).run()
         assert emu.body.wheel_speeds == (0.0, 0.0)
     assert result.reason == "error", result.message
