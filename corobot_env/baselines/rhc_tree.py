@@ -142,6 +142,17 @@ def path_costs(
     if params.w_length:
         k_star = np.argmin(to_goal, axis=1)
         cost = cost + params.w_length * ((k_star + 1) * tree.step_m + to_goal.min(axis=1))
+    return _with_shape_terms(params, tree, which, clearance, cost)
+
+
+def _with_shape_terms(
+    params: RHCParams,
+    tree: CandidateTree,
+    which: IntArray,
+    clearance: FloatArray | None,
+    cost: FloatArray,
+) -> FloatArray:
+    """``cost`` plus the terms both costs share: ``w_heading·Σ|Δψ| + w_clearance·Σ shortfall²``."""
     if params.w_heading:
         cost = cost + params.w_heading * tree.turn_rad[which]
     if params.w_clearance and clearance is not None:
@@ -169,12 +180,7 @@ def guided_costs(
     ctg = np.asarray(cost_to_go(pts), dtype=np.float64)
     along = (np.arange(pts.shape[1]) + 1.0) * tree.step_m
     cost = (ctg + along[None, :]).min(axis=1)
-    if params.w_heading:
-        cost = cost + params.w_heading * tree.turn_rad[which]
-    if params.w_clearance and clearance is not None:
-        short = np.maximum(0.0, params.clearance_soft_m - clearance[tree.paths[which]])
-        cost = cost + params.w_clearance * (short**2).sum(axis=1)
-    return np.asarray(cost)
+    return _with_shape_terms(params, tree, which, clearance, cost)
 
 
 def look_headings(
