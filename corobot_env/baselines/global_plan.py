@@ -41,6 +41,7 @@ import numpy.typing as npt
 
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.grid_dijkstra import dijkstra, njit, trace
+from corobot_env.core.records import require_numbers
 from corobot_env.terrain.traversable import Traversability, TraversableGrid
 
 F64 = npt.NDArray[np.float64]
@@ -61,14 +62,12 @@ class GlobalParams:
     rebuild_period_s: float = 1.0  # online map: the field is rebuilt at most this often, s
 
     def __post_init__(self) -> None:
-        for name in ("resolution_m", "box_margin_m", "max_box_margin_m", "rebuild_period_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise BaselineError(f"GlobalParams.{name}={value!r} must be a finite number > 0")
-        for name in ("unknown_clearance_m", "soft_clearance_m", "w_near"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise BaselineError(f"GlobalParams.{name}={value!r} must be a finite number ≥ 0")
+        require_numbers(
+            self,
+            BaselineError,
+            positive=("resolution_m", "box_margin_m", "max_box_margin_m", "rebuild_period_s"),
+            non_negative=("unknown_clearance_m", "soft_clearance_m", "w_near"),
+        )
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import PointClearanceMap, scan_points_ned
 from corobot_env.baselines.policy import Observation, PolicyContext, goal_ned
+from corobot_env.core.records import require_numbers
 from corobot_env.envs.kinematics import (
     DiffDriveParams,
 )
@@ -65,14 +66,7 @@ def _check(
     cls_name: str, params: ObstacleFieldParams, positive: tuple[str, ...], nonneg: tuple[str, ...]
 ) -> None:
     """Raise :class:`BaselineError` naming the first field that is not finite and > 0 / ≥ 0."""
-    for name in positive:
-        value = getattr(params, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise BaselineError(f"{cls_name}.{name}={value!r} must be a finite number > 0")
-    for name in nonneg:
-        value = getattr(params, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-            raise BaselineError(f"{cls_name}.{name}={value!r} must be a finite number ≥ 0")
+    require_numbers(params, BaselineError, positive=positive, non_negative=nonneg, owner=cls_name)
     if params.localize not in LOCALIZE:
         raise BaselineError(f"{cls_name}.localize={params.localize!r} must be one of {LOCALIZE}")
 

@@ -27,6 +27,7 @@ import numpy.typing as npt
 from corobot_env.baselines.controller import CONTROL_PERIOD_S, OMEGA_MAX_RPS, TRACK_M, V_MAX_MPS
 from corobot_env.baselines.errors import BaselineError
 from corobot_env.baselines.maps import ClearanceMap
+from corobot_env.core.records import require_numbers
 from corobot_env.envs.kinematics import DiffDriveParams
 
 Observation = Mapping[str, Any]
@@ -113,14 +114,12 @@ class PolicyContext:
         if len(goal) != 3 or not all(math.isfinite(g) for g in goal):
             raise BaselineError(f"PolicyContext.goal_ned={self.goal_ned} must be finite (3,) NED")
         object.__setattr__(self, "goal_ned", goal)
-        for name in ("v_max_mps", "track_m", "omega_max_rps", "control_period_s", "range_max_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise BaselineError(f"PolicyContext.{name}={value} must be finite and > 0")
-        for name in ("footprint_radius_m", "range_min_m", "position_sigma_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise BaselineError(f"PolicyContext.{name}={value} must be finite and ≥ 0")
+        require_numbers(
+            self,
+            BaselineError,
+            positive=("v_max_mps", "track_m", "omega_max_rps", "control_period_s", "range_max_m"),
+            non_negative=("footprint_radius_m", "range_min_m", "position_sigma_m"),
+        )
         self._check_profile()
         mount = tuple(float(x) for x in np.asarray(self.lidar_mount, dtype=np.float64).ravel())
         if len(mount) != 3 or not all(math.isfinite(m) for m in mount):

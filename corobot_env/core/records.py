@@ -89,12 +89,15 @@ def require_numbers(
     positive: tuple[str, ...] = (),
     non_negative: tuple[str, ...] = (),
     finite: tuple[str, ...] = (),
+    owner: str | None = None,
 ) -> None:
     """Raise ``error`` naming the first field of ``obj`` that is not the number it must be.
 
     ``positive`` fields must be finite and > 0, ``non_negative`` finite and ≥ 0, ``finite``
-    just finite. The message reads ``<Class>.<field> must be a finite number > 0, got <value>``.
+    just finite. The message reads ``<owner>.<field> must be a finite number > 0, got <value>``,
+    ``owner`` being the class name unless given (e.g. the TOML table the values came from).
     """
+    owner = owner if owner is not None else type(obj).__name__
     rules = (
         (positive, "a finite number > 0", lambda x: x > 0),
         (non_negative, "a finite number ≥ 0", lambda x: x >= 0),
@@ -105,4 +108,4 @@ def require_numbers(
             value = getattr(obj, name)
             good = isinstance(value, numbers.Real) and not isinstance(value, bool)
             if not (good and math.isfinite(value) and ok(value)):
-                raise error(f"{type(obj).__name__}.{name} must be {what}, got {value!r}")
+                raise error(f"{owner}.{name} must be {what}, got {value!r}")

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from corobot_env.core.records import require_numbers
 from corobot_env.envs.kinematics import ModelError
 from corobot_env.worlds.grid import OccupancyGrid2D
 
@@ -105,18 +106,13 @@ class LidarParams:
     mount_yaw_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("angle_min_rad", "mount_x_m", "mount_y_m", "mount_yaw_rad"):
-            if not math.isfinite(getattr(self, name)):
-                raise ModelError(f"LidarParams.{name} must be finite, got {getattr(self, name)!r}")
-        positive = ("angle_increment_rad", "rate_hz", "range_max_m", "near_far_split_m")
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ModelError(f"LidarParams.{name} must be a finite number > 0, got {value!r}")
-        for name in ("range_min_m", "sigma_near_m", "sigma_far_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ModelError(f"LidarParams.{name} must be a finite number ≥ 0, got {value!r}")
+        require_numbers(
+            self,
+            ModelError,
+            finite=("angle_min_rad", "mount_x_m", "mount_y_m", "mount_yaw_rad"),
+            positive=("angle_increment_rad", "rate_hz", "range_max_m", "near_far_split_m"),
+            non_negative=("range_min_m", "sigma_near_m", "sigma_far_m"),
+        )
         if not (isinstance(self.n_beams, (int, np.integer)) and self.n_beams >= 1):
             raise ModelError(f"LidarParams.n_beams must be an integer ≥ 1, got {self.n_beams!r}")
         if self.range_min_m >= self.range_max_m:

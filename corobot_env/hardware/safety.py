@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from corobot_env.core.records import require_numbers
 from corobot_env.core.timebase import NS_PER_S
 from corobot_env.hardware.clock import Clock, default_clock
 from corobot_env.hardware.errors import HardwareError
@@ -56,17 +57,18 @@ class SafetyLimits:
     command_duration_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in (
-            "max_wheel_speed_mps",
-            "max_wheel_accel_mps2",
-            "watchdog_s",
-            "resend_hz",
-            "command_duration_s",
-        ):
-            value = getattr(self, name)
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not (ok and math.isfinite(value) and value > 0):
-                raise HardwareError(f"safety.{name} must be a positive number, got {value!r}")
+        require_numbers(
+            self,
+            HardwareError,
+            positive=(
+                "max_wheel_speed_mps",
+                "max_wheel_accel_mps2",
+                "watchdog_s",
+                "resend_hz",
+                "command_duration_s",
+            ),
+            owner="safety",
+        )
         if not 5.0 <= self.resend_hz <= 10.0:
             raise HardwareError(f"safety.resend_hz must be 5…10 Hz, got {self.resend_hz!r}")
         d = self.command_duration_s
