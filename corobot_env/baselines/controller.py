@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from corobot_env.baselines.errors import BaselineError
+from corobot_env.core.records import require_numbers
 from corobot_env.core.rotations import wrap_angle
 from corobot_env.envs.kinematics import DiffDriveParams
 
@@ -74,14 +75,8 @@ class PIParams:
             *("v_cruise_mps", "stop_error_deg", "accept_radius_m", "final_radius_m"),
             *("slow_radius_m", "v_max_mps", "track_m", "omega_max_rps", "period_s"),
         )
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise BaselineError(f"PIParams.{name}={value} must be finite and > 0")
-        for name in ("kp", "ki", "integral_limit", "v_min_mps"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise BaselineError(f"PIParams.{name}={value} must be finite and ≥ 0")
+        non_negative = ("kp", "ki", "integral_limit", "v_min_mps")
+        require_numbers(self, BaselineError, positive=positive, non_negative=non_negative)
         if self.stop_error_deg > 180.0:
             raise BaselineError(f"PIParams.stop_error_deg={self.stop_error_deg} must be ≤ 180")
 
