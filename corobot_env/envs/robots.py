@@ -138,14 +138,6 @@ JACKAL_MPPI: dict[str, Any] = {
     "v_slow_mps": 0.5,
 }
 
-#: The guided RHC on the Jackal (BARN, 2 m/s, d_s 0.03 m): the speed towards the nearest
-#: mapped surface is capped so that reaching the footprint would take 0.25 s, and a failed plan
-#: stops the robot before it turns on the spot to look. The map and the fused pose are a few
-#: centimetres off the truth at speed (more than d_s), and a turn commanded at 1 m/s ran on
-#: 10 cm into the cylinder that had stopped the plan (docs/barn.md). Chosen on BARN's train
-#: split, measured on its test split and on BARN files that are not shipped.
-JACKAL_RHC: dict[str, Any] = {"brake_before_look": True, "contact_time_s": 0.25}
-
 ROBOTS: dict[str, RobotProfile] = {
     "corobot": RobotProfile("corobot", description="CoroWare Corobot, UTM-30LX, INS, GPS"),
     "jackal": RobotProfile(
@@ -155,7 +147,7 @@ ROBOTS: dict[str, RobotProfile] = {
         gps_enabled=False,
         safety_margin_m=ROBOT_SAFETY_DISTANCE_M["jackal"],
         cruise_speed_mps=1.5,
-        tuning={"mppi": JACKAL_MPPI, "rhc": JACKAL_RHC},
+        tuning={"mppi": JACKAL_MPPI},
         description="Clearpath Jackal (BARN Challenge), 270° LIDAR, wheel odometry + IMU",
     ),
 }

@@ -320,18 +320,21 @@ def test_a_failed_plan_stops_the_robot_before_it_turns_to_look():
     assert abs(float(still[0])) > 0.0
 
 
-def test_the_jackal_profile_tunes_the_guided_rhc_only():
-    from corobot_env.baselines.registry import make_policy
-    from corobot_env.envs.robots import robot_profile
+def test_a_robot_profile_tunes_the_guided_rhc_only(monkeypatch):
+    import dataclasses
 
+    from corobot_env.baselines.registry import make_policy
+    from corobot_env.envs import robots
+
+    block = {"contact_time_s": 0.25, "brake_before_look": True}
+    tuned = dataclasses.replace(robots.ROBOTS["jackal"], tuning={"rhc": block})
+    monkeypatch.setitem(robots.ROBOTS, "jackal", tuned)
     jackal = PolicyContext(robot="jackal", v_max_mps=2.0, safety_margin_m=0.03)
-    block = robot_profile("jackal").tuning["rhc"]
     guided = make_policy("rhc")
     guided.reset(0, context=jackal)
-    assert guided.settings.contact_time_s == block["contact_time_s"] > 0.0
-    assert guided.settings.brake_before_look
+    assert guided.settings.contact_time_s == 0.25 and guided.settings.brake_before_look
     guided.reset(0, context=PolicyContext())  # the Corobot again: the defaults
     assert guided.settings == RHCPolicyParams()
-    thesis = make_policy("rhc-thesis")
+    thesis = make_policy("rhc-thesis")  # the block names the guided RHC only
     thesis.reset(0, context=jackal)
     assert thesis.settings == RHCPolicyParams()
