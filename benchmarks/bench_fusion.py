@@ -8,6 +8,7 @@ returns/s; geodesy not slower than pymap3d.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 import warnings
@@ -83,8 +84,10 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
+    print("load average (1, 5, 15 min) at the start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     bench_registration(args.repeat)
     bench_geodesy(args.repeat)
+    print("load average (1, 5, 15 min) at the end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
 
 
 if __name__ == "__main__":

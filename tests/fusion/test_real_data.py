@@ -133,10 +133,12 @@ def test_bu353s4_track_matches_pymap3d_and_source_md() -> None:
     )
     # antenna = CM in this rig; N, E hardly depend on the (smoothed) altitude
     np.testing.assert_allclose(ned[:, :2], ref[:, :2], atol=0.01)
+    box = (ned[:, 0].min(), ned[:, 0].max(), ned[:, 1].min(), ned[:, 1].max())
+    print("bu353s4 NED track: N {:.1f}…{:.1f} m, E {:.1f}…{:.1f} m".format(*box))
     # SOURCE.md: N in [-982.8, 429.5] m, E in [-362.5, 523.2] m from the first fix (its own,
     # approximate conversion: pymap3d and we give N [-979.9, 428.2], E [-362.9, 523.8]); ~4.0 km
     for got, want in zip(
-        (ned[:, 0].min(), ned[:, 0].max(), ned[:, 1].min(), ned[:, 1].max()),
+        box,
         (-982.8, 429.5, -362.5, 523.2),
         strict=True,
     ):

@@ -177,7 +177,12 @@ def test_real_scans_through_the_thesis_chain(freiburg: SensorLog, tmp_path: Path
             )
         ),
     )
-    assert np.median(np.linalg.norm(noisy.points - ref.points, axis=1)) > 0.3
+    noisy_m = float(np.median(np.linalg.norm(noisy.points - ref.points, axis=1)))
+    # Printed for docs/fusion.md (``pytest tests/fusion/test_synth.py -s -k thesis_chain``).
+    print(
+        f"synth chain: median offset {np.median(d) * 1e3:.1f} mm noise-free, {noisy_m:.2f} m noisy"
+    )
+    assert noisy_m > 0.3
 
 
 def test_synth_noise_holds_the_shared_noise_classes() -> None:
