@@ -49,6 +49,7 @@ from corobot_env.envs.errors import EnvError
 from corobot_env.envs.kinematics import DiffDriveParams
 from corobot_env.envs.lidar import _body_dirs, _origins, _trace, finish_params, finish_ranges
 from corobot_env.envs.lidar_boundary import (
+    BLOCK,
     HAVE_NUMBA,
     boundary_index,
     serial_and_parallel,
@@ -500,7 +501,7 @@ def _step_world(
             on = scan_at[i, 0] + c * mx - sn * my - wprm[_ON0]
             oe = scan_at[i, 1] + sn * mx + c * my - wprm[_OE0]
             exact = np.empty(n_beams)
-            dirs = np.empty((n_beams, 4))
+            scratch = np.empty((3, n_beams + BLOCK))
             trace_boundary(
                 on,
                 oe,
@@ -518,7 +519,7 @@ def _step_world(
                 tiles_n,
                 tiles_e,
                 occupied,
-                dirs,
+                scratch,
                 exact,
             )
             _noise_one(i, exact, z, zoff, fin, noise, drop, scan, valid)

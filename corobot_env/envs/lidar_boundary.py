@@ -87,6 +87,7 @@ __all__ = [
 ]
 
 TILE_CELLS = 64  # tile edge in cells (3.2 m at 5 cm); A/B on campus: 32 → 64 cuts the cast ~20 %
+BLOCK = 4  # beams per fixed-width slab block (four float64 lanes of AVX2)
 RUN_CELLS = 16  # a row run never crosses a multiple of this many columns (spans stay narrow)
 _ATAN_MARGIN_RAD = 1e-4  # ≫ the polynomial atan2's 1e-5 rad error
 
@@ -230,7 +231,7 @@ def trace_boundary(
     tiles_n: int,
     tiles_e: int,
     occupied: np.ndarray,
-    dirs: np.ndarray,
+    scratch: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """First-hit distance (m, ``inf`` for none) of every beam of one pose into ``out``.
@@ -240,18 +241,23 @@ def trace_boundary(
     ``heading`` the robot yaw + mount yaw, rad (beam b's NED angle is
     ``heading − angle_min − b·inc``, with ``angle_min`` and ``inc`` the ROS angle of beam 0 and
     the increment, rad); ``res`` and ``t_max`` the cell edge and the range limit, m;
-    ``starts, cells, centres, tiles_n, tiles_e, occupied`` the :class:`BoundaryIndex`; ``dirs``
-    a (B, 4) scratch (dN, dE, 1/dN, 1/dE per beam); ``out`` the (B,) result.
+    ``starts, cells, centres, tiles_n, tiles_e, occupied`` the :class:`BoundaryIndex`;
+    ``scratch`` a (3, B + :data:`BLOCK`) float64 work array (per beam 1/dN, 1/dE and the
+    running first hit); ``out`` the (B,) result.
     """
     n_beams = body.shape[0]
     h, w = occupied.shape
+    inv_n, inv_e, best = scratch[0], scratch[1], scratch[2]
+    aligned = False  # a beam parallel to a grid axis: the exact branchy slab test (_slabs)
     for b in range(n_beams):
         dn = c * body[b, 0] - s * body[b, 1]
         de = s * body[b, 0] + c * body[b, 1]
-        dirs[b, 0], dirs[b, 1] = dn, de
-        dirs[b, 2] = 1.0 / dn if dn != 0.0 else math.inf
-        dirs[b, 3] = 1.0 / de if de != 0.0 else math.inf
-        out[b] = math.inf
+        aligned |= dn == 0.0 or de == 0.0
+        inv_n[b] = 1.0 / dn if dn != 0.0 else math.inf
+        inv_e[b] = 1.0 / de if de != 0.0 else math.inf
+        best[b] = math.inf
+    for b in range(n_beams, n_beams + BLOCK):  # the block path's spill-over lanes
+        inv_n[b], inv_e[b], best[b] = 0.0, 0.0, math.inf
     si, sj = math.floor(on / res), math.floor(oe / res)
     if 0 <= si < h and 0 <= sj < w and occupied[si, sj]:
         for b in range(n_beams):
@@ -287,11 +293,14 @@ def trace_boundary(
                         starts,
                         cells,
                         centres,
-                        dirs,
+                        scratch,
                         polar,
-                        out,
+                        aligned,
+                        n_beams,
                     )
                 tj += step if step > 0 else 1
+    for b in range(n_beams):
+        out[b] = best[b]
 
 
 def _culled(
@@ -345,9 +354,10 @@ def _tile(
     starts: np.ndarray,
     cells: np.ndarray,
     centres: np.ndarray,
-    dirs: np.ndarray,
+    scratch: np.ndarray,
     polar: np.ndarray,
-    out: np.ndarray,
+    aligned: bool,
+    n_beams: int,
 ) -> None:
     """Project the runs of tile (ti, tj) onto the beams unless it is culled (module docstring).
 
@@ -357,9 +367,26 @@ def _tile(
     first, last = starts[k], starts[k + 1]
     if first == last:
         return
-    if _culled(on, oe, ti * tile_m, tj * tile_m, tile_m, base, inc, full, t_max, out):
+    best = scratch[2, :n_beams]
+    if _culled(on, oe, ti * tile_m, tj * tile_m, tile_m, base, inc, full, t_max, best):
         return
-    _runs(first, last, on, oe, base, inc, full, res, t_max, cells, centres, dirs, polar, out)
+    _runs(
+        first,
+        last,
+        on,
+        oe,
+        base,
+        inc,
+        full,
+        res,
+        t_max,
+        cells,
+        centres,
+        scratch,
+        polar,
+        aligned,
+        n_beams,
+    )
 
 
 def _runs(
@@ -374,12 +401,19 @@ def _runs(
     t_max: float,
     cells: np.ndarray,
     centres: np.ndarray,
-    dirs: np.ndarray,
+    scratch: np.ndarray,
     polar: np.ndarray,
-    out: np.ndarray,
+    aligned: bool,
+    n_beams: int,
 ) -> None:
-    """Runs ``first..last−1``: their candidate beams (:func:`_polar`), then the slab tests."""
-    n_beams = out.shape[0]
+    """Runs ``first..last−1``: their candidate beams (:func:`_polar`), then the slab tests.
+
+    A span of at most :data:`BLOCK` beams (most of them: a far run covers one to three beams)
+    goes through :func:`_slab_block`, a fixed-width, branch-free block the compiler unrolls and
+    vectorises; wider spans through :func:`_slab_span`. Testing a beam outside a run's span is
+    harmless (the entry found is a true entry into an occupied rectangle, never nearer than the
+    first hit), so the block may run past the span.
+    """
     m = last - first
     _polar(
         centres[0, first:last],
@@ -394,19 +428,30 @@ def _runs(
         polar[1, :m],
         polar[2, :m],
     )
+    inv_n, inv_e, best = scratch[0], scratch[1], scratch[2]
     for q in range(first, last):
-        c, w, near_cell = polar[0, q - first], polar[1, q - first], polar[2, q - first]
+        lo, hi, near_cell = polar[0, q - first], polar[1, q - first], polar[2, q - first]
         if near_cell >= t_max:
             continue
         i, j, j1 = cells[q, 0], cells[q, 1], cells[q, 2]
-        a0, a1 = max(math.floor(c - w), 0), min(math.floor(c + w) + 1, n_beams)
-        _slabs(i, j, j1, on, oe, res, near_cell, t_max, a0, a1, dirs, out)
-        if c + w >= full:  # the part past 2π wraps to the first beams
-            b1 = min(math.floor(c + w - full) + 1, n_beams)
-            _slabs(i, j, j1, on, oe, res, near_cell, t_max, 0, b1, dirs, out)
-        elif c - w < 0.0:  # the part below 0 wraps to the last beams
-            b0 = max(math.floor(c - w + full), 0)
-            _slabs(i, j, j1, on, oe, res, near_cell, t_max, b0, n_beams, dirs, out)
+        a0, a1 = max(int(lo), 0), min(int(hi), n_beams)
+        if aligned:
+            _slabs(i, j, j1, on, oe, res, t_max, a0, a1, inv_n, inv_e, best)
+        elif a1 - a0 <= BLOCK:
+            if a0 < a1:
+                _slab_block(i, j, j1, on, oe, res, t_max, a0, inv_n, inv_e, best)
+        else:
+            _slab_span(i, j, j1, on, oe, res, t_max, a0, a1, inv_n, inv_e, best)
+        b0, b1 = 0, 0
+        if hi >= full:  # the part past 2π wraps to the first beams
+            b1 = min(math.floor(hi - full) + 1, n_beams)
+        elif lo < 0.0:  # the part below 0 wraps to the last beams
+            b0, b1 = max(math.floor(lo + full), 0), n_beams
+        if b0 < b1:
+            if aligned:
+                _slabs(i, j, j1, on, oe, res, t_max, b0, b1, inv_n, inv_e, best)
+            else:
+                _slab_span(i, j, j1, on, oe, res, t_max, b0, b1, inv_n, inv_e, best)
 
 
 def _hidden(out: np.ndarray, b0: int, b1: int, near: float) -> bool:
@@ -426,11 +471,14 @@ def _polar(
     base: float,
     inc: float,
     full: float,
-    pc: np.ndarray,
-    pw: np.ndarray,
+    plo: np.ndarray,
+    phi: np.ndarray,
     pnear: np.ndarray,
 ) -> None:
-    """Candidate beams of cells[first:last]: centre index, half-width (beams), nearest distance.
+    """Candidate beams of cells[first:last]: beam span ``[plo, phi)`` and nearest distance, m.
+
+    The span is in beam indices, floored, before clipping to the fan and wrapping at 2π; the
+    distance a lower bound of the run's.
 
     Branch-free and compiled with fast-math so the loop vectorises. The values only choose
     candidate beams and skip occluded ones, with margins for the approximations (the polynomial
@@ -455,8 +503,10 @@ def _polar(
         x = rad / (d + 1e-300)  # asin(x) ≤ x + 0.2·x³ for x ≤ 0.5
         half = x + 0.2 * x * x * x if d > 2.0 * rad else 2.0 * math.pi
         c = (base - theta) * inv_inc
-        pc[q] = c - full * math.floor(c * inv_full)
-        pw[q] = (half + _ATAN_MARGIN_RAD) * inv_inc
+        c -= full * math.floor(c * inv_full)
+        w = (half + _ATAN_MARGIN_RAD) * inv_inc
+        plo[q] = math.floor(c - w)
+        phi[q] = math.floor(c + w) + 1.0
         pnear[q] = d - rad - 1e-6 * (1.0 + d)
 
 
@@ -467,38 +517,102 @@ def _slabs(
     on: float,
     oe: float,
     res: float,
-    near: float,
     t_max: float,
     b0: int,
     b1: int,
-    dirs: np.ndarray,
-    out: np.ndarray,
+    inv_n: np.ndarray,
+    inv_e: np.ndarray,
+    best: np.ndarray,
 ) -> None:
     """Beams b0..b1−1 against the closed rectangle of row i, columns j..j1: keep the nearer entry.
 
-    ``near`` is a lower bound of the square's distance: beams already nearer skip the test.
+    The reference form, with a branch per axis: exact also for a beam parallel to an axis
+    (``1/d = inf``), where the branch-free :func:`_slab_span` would form ``0·inf``.
     """
     for b in range(b0, b1):
-        if out[b] <= near:
-            continue
-        dn, de = dirs[b, 0], dirs[b, 1]
-        if dn != 0.0:
-            ta = ((i + (0 if dn > 0 else 1)) * res - on) * dirs[b, 2]
-            tb = ((i + (1 if dn > 0 else 0)) * res - on) * dirs[b, 2]
+        pn, pe = inv_n[b], inv_e[b]
+        if pn != math.inf:
+            ta = ((i + (0 if pn > 0 else 1)) * res - on) * pn
+            tb = ((i + (1 if pn > 0 else 0)) * res - on) * pn
         elif i * res <= on <= (i + 1) * res:
             ta, tb = -math.inf, math.inf
         else:
             continue
-        if de != 0.0:
-            tc = ((j if de > 0 else j1 + 1) * res - oe) * dirs[b, 3]
-            td = ((j1 + 1 if de > 0 else j) * res - oe) * dirs[b, 3]
+        if pe != math.inf:
+            tc = ((j if pe > 0 else j1 + 1) * res - oe) * pe
+            td = ((j1 + 1 if pe > 0 else j) * res - oe) * pe
         elif j * res <= oe <= (j1 + 1) * res:
             tc, td = -math.inf, math.inf
         else:
             continue
         enter, leave = max(ta, tc, 0.0), min(tb, td)
-        if enter <= leave and enter < out[b] and enter < t_max:
-            out[b] = enter
+        if enter <= leave and enter < best[b] and enter < t_max:
+            best[b] = enter
+
+
+def _slab_span(
+    i: int,
+    j: int,
+    j1: int,
+    on: float,
+    oe: float,
+    res: float,
+    t_max: float,
+    b0: int,
+    b1: int,
+    inv_n: np.ndarray,
+    inv_e: np.ndarray,
+    best: np.ndarray,
+) -> None:
+    """:func:`_slabs` without branches, for beams not parallel to an axis (finite 1/d).
+
+    The same products as :func:`_slabs` (``((i + o)·r − origin)·(1/d)``), the near and far
+    plane of each axis picked by min/max instead of by the sign of ``d``: bit-identical.
+    """
+    n_lo, n_hi = i * res - on, (i + 1) * res - on
+    e_lo, e_hi = j * res - oe, (j1 + 1) * res - oe
+    for b in range(b0, b1):
+        _slab_one(n_lo, n_hi, e_lo, e_hi, t_max, b, inv_n, inv_e, best)
+
+
+def _slab_block(
+    i: int,
+    j: int,
+    j1: int,
+    on: float,
+    oe: float,
+    res: float,
+    t_max: float,
+    b0: int,
+    inv_n: np.ndarray,
+    inv_e: np.ndarray,
+    best: np.ndarray,
+) -> None:
+    """:func:`_slab_span` over exactly :data:`BLOCK` beams from ``b0`` (unrolled, vectorised)."""
+    n_lo, n_hi = i * res - on, (i + 1) * res - on
+    e_lo, e_hi = j * res - oe, (j1 + 1) * res - oe
+    for b in range(b0, b0 + BLOCK):
+        _slab_one(n_lo, n_hi, e_lo, e_hi, t_max, b, inv_n, inv_e, best)
+
+
+def _slab_one(
+    n_lo: float,
+    n_hi: float,
+    e_lo: float,
+    e_hi: float,
+    t_max: float,
+    b: int,
+    inv_n: np.ndarray,
+    inv_e: np.ndarray,
+    best: np.ndarray,
+) -> None:
+    """Beam b's entry into the box of sensor-relative planes n_lo < n_hi, e_lo < e_hi (m)."""
+    t1, t2 = n_lo * inv_n[b], n_hi * inv_n[b]
+    t3, t4 = e_lo * inv_e[b], e_hi * inv_e[b]
+    enter = max(min(t1, t2), min(t3, t4), 0.0)
+    leave = min(max(t1, t2), max(t3, t4))
+    hit = enter if enter <= leave and enter < t_max else math.inf
+    best[b] = min(best[b], hit)
 
 
 if HAVE_NUMBA:  # numba resolves the callees by their module-level names
@@ -507,6 +621,9 @@ if HAVE_NUMBA:  # numba resolves the callees by their module-level names
     _half_angle = _inline(_half_angle)
     _span = _inline(_span)
     _slabs = _inline(_slabs)
+    _slab_one = _inline(_slab_one)
+    _slab_span = _inline(_slab_span)
+    _slab_block = _inline(_slab_block)
     _hidden = _inline(_hidden)
     _polar = njit(cache=True, error_model="numpy", fastmath=True)(_polar)
     _culled = _inline(_culled)
@@ -542,7 +659,7 @@ def _trace_many(
     pool), the serial one runs them in turn.
     """
     for k in _prange(poses.shape[0]):
-        dirs = np.empty((body.shape[0], 4))
+        scratch = np.empty((3, body.shape[0] + BLOCK))
         yaw = poses[k, 2]
         c, s = math.cos(yaw), math.sin(yaw)
         on = poses[k, 0] + c * mount_x - s * mount_y - origin_n
@@ -564,7 +681,7 @@ def _trace_many(
             tiles_n,
             tiles_e,
             occupied,
-            dirs,
+            scratch,
             out[k],
         )
 

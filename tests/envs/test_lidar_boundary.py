@@ -45,6 +45,24 @@ def test_equal_to_marching_on_clutter(n_beams: int, inc_deg: float) -> None:
     _agree(grid, poses, params)
 
 
+def test_beams_parallel_to_a_grid_axis() -> None:
+    # yaw 0: the straight-ahead beam has dE == 0 exactly (1/dE = inf), which the branch-free
+    # slab test cannot take; the cast then runs the exact per-axis form for the whole scan.
+    # (Positions off the cell centres: a diagonal beam through cell corners is a tie the two
+    # exact casts break differently.)
+    rng = np.random.default_rng(5)
+    occ = rng.random((200, 200)) < 0.03
+    grid = OccupancyGrid2D(np.array([0.0, 0.0]), RES, occ)
+    free = np.argwhere(~occ)[rng.choice(int((~occ).sum()), 40)]
+    poses = np.column_stack([(free + rng.uniform(0.1, 0.9, (40, 2))) * RES, np.zeros(40)])
+    fan = LidarParams(mount_x_m=0.0)
+    ring = LidarParams(
+        mount_x_m=0.0, n_beams=360, angle_min_rad=-math.pi, angle_increment_rad=math.radians(1.0)
+    )
+    for params in (fan, ring):
+        _agree(grid, poses, params)
+
+
 def test_sensor_inside_an_obstacle_and_outside_the_grid() -> None:
     occ = np.zeros((100, 100), bool)
     occ[40:60, 40:60] = True
