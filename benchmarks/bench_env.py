@@ -1,7 +1,12 @@
 """Steps per second of ``Corobot-RHC-v0`` and of ir-sim configured like for like.
 
 Run: ``python benchmarks/bench_env.py [--steps N] [--repeat R] [--worlds small-test
-freiburg-campus] [--irsim-steps M] [--profile] [--json OUT]``. Prints:
+freiburg-campus] [--irsim-steps M] [--profile] [--breakdown] [--peers] [--cast-only]
+[--json OUT]``. Prints:
+
+- the ray cast: CPU µs per exact 1081-beam scan of the boundary-run cast and of the marching
+  cast (the reference) on 200 random free poses of the last world, and their largest
+  difference (``--cast-only``: this line alone);
 
 - one env made by ``gym.make`` (its wrappers included: ``TimeLimit``, ``OrderEnforcing``,
   the passive env checker), random actions (drawn up front from a seeded generator, so the
@@ -102,6 +107,24 @@ def bench_vector(world: str, steps: int, mode: str, repeat: int) -> dict[str, An
     return {"world": world, "mode": mode, "env_steps_per_s": max(rates), "all": rates}
 
 
+def cast_poses(world: Any, n_poses: int = 200) -> np.ndarray:
+    """(n, 3) robot poses [N, E, yaw] (m, rad) for the cast figures, seeded.
+
+    Random cells of the world's observed free space ≥ 0.2 m from obstacles, a random point in
+    each, random yaws; ``world`` a :class:`corobot_env.worlds.World`.
+    """
+    g = world.truth
+    rng = np.random.default_rng(7)
+    idx = np.argwhere(world.free & (g.distance_m > 0.2))
+    sel = idx[rng.integers(len(idx), size=n_poses)]
+    return np.column_stack(
+        [
+            g.origin_ne + (sel + rng.random((n_poses, 2))) * g.resolution_m,
+            rng.uniform(-4, 4, n_poses),
+        ]
+    )
+
+
 def bench_cast(world: str, n_poses: int = 200) -> dict[str, Any]:
     """CPU µs per exact 1081-beam scan (no noise) of each numba backend on random free poses.
 
@@ -114,15 +137,7 @@ def bench_cast(world: str, n_poses: int = 200) -> dict[str, Any]:
 
     w = load_world(world)
     g, params = w.truth, corobot_env.envs.lidar.LidarParams()
-    rng = np.random.default_rng(7)
-    idx = np.argwhere(w.free & (g.distance_m > 0.2))
-    sel = idx[rng.integers(len(idx), size=n_poses)]
-    poses = np.column_stack(
-        [
-            g.origin_ne + (sel + rng.random((n_poses, 2))) * g.resolution_m,
-            rng.uniform(-4, 4, n_poses),
-        ]
-    )
+    poses = cast_poses(w, n_poses)
     t0 = time.perf_counter()
     boundary_index(g)
     out: dict[str, Any] = {"world": world, "index_build_s": time.perf_counter() - t0}
@@ -514,6 +529,7 @@ def main() -> None:
         type=Path,
         default=Path(os.environ.get("COROBOT_CACHE_DIR", "/tmp")) / "bench-peers",
     )
+    p.add_argument("--cast-only", action="store_true", help="only the ray cast line")
     p.add_argument("--child-batched", nargs=3, help=argparse.SUPPRESS)
     p.add_argument("--json", type=Path)
     args = p.parse_args()
@@ -536,6 +552,9 @@ def main() -> None:
         f"1081-beam scan (boundary runs; marching {cast['numba_us_per_scan']:.0f} µs; max |Δ| "
         f"{cast['max_abs_diff_m']:.1e} m, {cast['hit_mismatch']} hit mismatches)"
     )
+    if args.cast_only:
+        print(f"load average after {os.getloadavg()}")
+        return
     out["single"] = [bench_single(w, args.steps, args.repeat) for w in args.worlds]
     # steps/s is wall time (what a user sees); steps per CPU-second is this process's own CPU
     # time, the figure that survives a shared, loaded machine.

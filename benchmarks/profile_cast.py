@@ -3,10 +3,10 @@
 Run: ``python benchmarks/profile_cast.py [--world freiburg-campus] [--poses 6]``. Runs the
 cast's Python source (numba's JIT disabled, so its helpers can be wrapped with counters) on
 the first poses of ``bench_env.py``'s cast poses and prints, per scan: tiles visited, tiles
-given an occlusion test and the beams it read, tiles projected, runs projected, per-run beam
-spans handed to the slab test and their beams, and the beams actually slab-tested (not
-already nearer than the run). Counts, not times: the
-per-item cost comes from ``bench_env.py``'s CPU-µs per scan divided by them.
+given an occlusion test and the beams it read, tiles projected, runs projected, the runs whose
+span went through the fixed four-beam block and the wider spans with their beams (and, for a
+scan with a beam parallel to a grid axis, the spans of the exact per-axis form). Counts, not
+times: the per-item cost comes from ``bench_env.py``'s CPU-µs per scan divided by them.
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ os.environ["NUMBA_DISABLE_JIT"] = "1"  # before numba is imported: plain Python,
 
 import argparse
 import collections
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,6 +27,9 @@ import numpy as np
 from corobot_env.envs import lidar_boundary as lb
 from corobot_env.envs.lidar import LidarParams, _trace
 from corobot_env.worlds import load_world
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_env import cast_poses
 
 
 def main() -> None:
@@ -34,13 +39,7 @@ def main() -> None:
     args = p.parse_args()
     w = load_world(args.world)
     g, params = w.truth, LidarParams()
-    rng = np.random.default_rng(7)  # the poses of bench_env.bench_cast
-    n = 200
-    idx = np.argwhere(w.free & (g.distance_m > 0.2))
-    sel = idx[rng.integers(len(idx), size=n)]
-    poses = np.column_stack(
-        [g.origin_ne + (sel + rng.random((n, 2))) * g.resolution_m, rng.uniform(-4, 4, n)]
-    )[: args.poses]
+    poses = cast_poses(w)[: args.poses]
     counts: collections.Counter[str] = collections.Counter()
 
     def wrap(name: str, count: Callable[..., None]) -> None:
@@ -63,16 +62,22 @@ def main() -> None:
         counts["tiles projected"] += 1
         counts["runs projected"] += cn.shape[0]
 
-    def slabs(*a: Any) -> None:
-        near, b0, b1, out = a[6], a[8], a[9], a[11]  # _slabs(i, j, j1, on, oe, res, near, …)
-        counts["run beam spans"] += 1
-        counts["beams in the spans"] += max(b1 - b0, 0)
-        counts["beams slab-tested"] += int(np.sum(out[b0:b1] > near))
+    def block(*a: Any) -> None:
+        counts["runs: four-beam blocks"] += 1
+
+    def span(*a: Any) -> None:  # (i, j, j1, on, oe, res, t_max, b0, b1, …)
+        counts["runs: wider spans"] += 1
+        counts["beams in the wider spans"] += max(a[8] - a[7], 0)
+
+    def axis(*a: Any) -> None:
+        counts["runs: per-axis spans (axis-parallel beam)"] += 1
 
     wrap("_tile", tile)
     wrap("_hidden", hidden)
     wrap("_polar", polar)
-    wrap("_slabs", slabs)
+    wrap("_slab_block", block)
+    wrap("_slab_span", span)
+    wrap("_slabs", axis)
     for pose in poses:
         _trace(g, pose[None], params, "boundary")
     for name, v in counts.items():
