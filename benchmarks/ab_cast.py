@@ -7,7 +7,8 @@ the same 200 poses of ``bench_env.py``'s cast (free cells ≥ 0.2 m from obstacl
 each prints the least CPU time per scan over the rounds: on a shared machine the load moves
 between rounds, and alternating exposes both builds to the same load. Each build's ranges are
 compared with the marching cast (the exact reference): largest |Δ| and hit mismatches. The
-builds share the grid's cached boundary index, so they must build it the same way. Each build
+builds share the grid's cached boundary index where its key (its tile and run sizes) is the
+same, so builds with one key must build it the same way. Each build
 is copied into a temporary folder as an importable module (numba's on-disk cache re-imports a
 compiled function's module by name), so it compiles afresh on every run.
 """

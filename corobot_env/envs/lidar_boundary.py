@@ -8,7 +8,7 @@ This module computes the same first-hit distances the other way round:
 
 1. Once per grid, :func:`boundary_index` keeps only the row runs of occupied cells that hold a
    **boundary** cell (an occupied cell with a free 4-neighbour, or on the grid's edge), cut at
-   every 16th column, and buckets them by 64 × 64-cell tiles: a ray from free space can only
+   every 16th column, and buckets them by 128 × 128-cell tiles: a ray from free space can only
    enter the occupied set through a boundary square, and the run holding it is a rectangle
    inside the occupied set entered at the same parameter. On the campus world that is 127,000
    runs (192,000 boundary cells; ~2.5 MB) instead of a 76 MB step table, in the CPU's cache.
@@ -17,7 +17,9 @@ This module computes the same first-hit distances the other way round:
    (occlusion culling); otherwise each of its runs gives the beams inside its angular span
    (the circumscribed circle's, with a margin for the polynomial ``atan2``) and each such beam's
    exact slab entry parameter ``t`` into the run's rectangle replaces the beam's range when
-   smaller.
+   smaller. The slab test is branch-free (min/max pick each axis's near and far plane, a select
+   keeps the nearer range) and runs in fixed four-beam blocks for the narrow spans of far runs;
+   a scan with a beam exactly parallel to a grid axis (``1/d = inf``) takes the per-axis form.
 
 The slab entry is computed with the same expression as the marching caster's cell crossing
 (``((i + o)·r − origin)·(1/d)``), so the ranges agree to rounding (≤ 1e-12 m; tested against the
@@ -86,7 +88,8 @@ __all__ = [
     "trace_poses",
 ]
 
-TILE_CELLS = 64  # tile edge in cells (3.2 m at 5 cm); A/B on campus: 32 → 64 cuts the cast ~20 %
+TILE_CELLS = 128  # tile edge in cells (6.4 m at 5 cm); A/B on campus (docs/env-models.md): 32 → 64
+# cut the cast ~20 %, 64 → 128 another 7–20 % (fewer tiles visited and occlusion tests)
 BLOCK = 4  # beams per fixed-width slab block (four float64 lanes of AVX2)
 RUN_CELLS = 16  # a row run never crosses a multiple of this many columns (spans stay narrow)
 _ATAN_MARGIN_RAD = 1e-4  # ≫ the polynomial atan2's 1e-5 rad error
@@ -118,9 +121,8 @@ class BoundaryIndex(NamedTuple):
 
 def boundary_index(grid: OccupancyGrid2D) -> BoundaryIndex:
     """The grid's :class:`BoundaryIndex`, built once per grid object and cached on it."""
-    return grid.cached(
-        "lidar_boundary_runs", lambda: _build_index(grid.occupied, grid.resolution_m)
-    )
+    key = f"lidar_boundary_runs_{TILE_CELLS}_{RUN_CELLS}"  # one index per layout
+    return grid.cached(key, lambda: _build_index(grid.occupied, grid.resolution_m))
 
 
 def _build_index(occ: npt.NDArray[np.bool_], res: float) -> BoundaryIndex:
@@ -267,7 +269,7 @@ def trace_boundary(
     full = 2.0 * math.pi / inc
     tile_m = TILE_CELLS * res
     ti0, tj0 = math.floor(on / tile_m), math.floor(oe / tile_m)
-    polar = np.empty((3, TILE_CELLS * TILE_CELLS))  # per tile: the cells' _polar values
+    polar = np.empty((3, TILE_CELLS * TILE_CELLS))  # per tile: its runs' _polar values (bound)
     rings = math.ceil(t_max / tile_m) + 1
     for k in range(rings + 1):
         for ti in range(ti0 - k, ti0 + k + 1):
