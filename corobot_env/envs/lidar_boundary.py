@@ -88,8 +88,8 @@ __all__ = [
     "trace_poses",
 ]
 
-TILE_CELLS = 128  # tile edge in cells (6.4 m at 5 cm); A/B on campus (docs/env-models.md): 32 → 64
-# cut the cast ~20 %, 64 → 128 another 7–20 % (fewer tiles visited and occlusion tests)
+TILE_CELLS = 128  # tile edge in cells (6.4 m at 5 cm); larger tiles mean fewer visits and occlusion
+# tests; chosen by `python benchmarks/ab_cast.py` against 32 and 64 (docs/env-models.md)
 BLOCK = 4  # beams per fixed-width slab block (four float64 lanes of AVX2)
 RUN_CELLS = 16  # a row run never crosses a multiple of this many columns (spans stay narrow)
 _ATAN_MARGIN_RAD = 1e-4  # ≫ the polynomial atan2's 1e-5 rad error
