@@ -8,7 +8,8 @@ seed that is the plain mean over successes) and the mean BARN metric (success ×
 clip(AT, 2·OT, 8·OT), OT = reference length / 2 m/s). Rows also say how many worlds, seeds and
 which split the figures cover.
 
-Run: ``python benchmarks/barn_table.py BENCH_DIR [BENCH_DIR ...]``.
+Run: ``python benchmarks/barn_table.py BENCH_DIR [BENCH_DIR ...] [--split test]`` (``--split``
+keeps only the episodes of that split, read from each episode's ``split`` column).
 """
 
 from __future__ import annotations
@@ -47,15 +48,25 @@ def _rate(rows: list[dict[str, str]], key: str) -> float:
     return sum(int(r[key]) for r in rows) / len(rows)
 
 
-def table(folders: list[Path]) -> str:
-    """The Markdown table (published rows first, then one row per policy)."""
+def table(folders: list[Path], split: str | None = None) -> str:
+    """The Markdown table (published rows first, then one row per policy).
+
+    ``split`` keeps only the episodes whose ``split`` column is that split (``test``/``train``).
+    """
     rows: list[dict[str, str]] = []
     splits: set[str] = set()
     for folder in folders:
         with open(folder / "episodes.csv", newline="") as fh:
-            rows += list(csv.DictReader(fh))
-        params = json.loads((folder / "params.json").read_text())
-        splits.add(str(params.get("split", "?")))
+            found = list(csv.DictReader(fh))
+        if split is not None:
+            found = [r for r in found if r.get("split") == split]
+            if not found:
+                raise SystemExit(f"barn_table: {folder / 'episodes.csv'} has no {split!r} episodes")
+            splits.add(split)
+        else:
+            params = json.loads((folder / "params.json").read_text())
+            splits.add(str(params.get("split", "?")))
+        rows += found
     head = (
         "| policy | worlds × seeds | success | collision | timeout | avg time s (successes) "
         "| BARN metric | source |"
@@ -83,7 +94,9 @@ def main() -> None:
     """Print the table for the given bench folders."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("bench", nargs="+", type=Path, help="corobot bench --out folders")
-    print(table(ap.parse_args().bench))
+    ap.add_argument("--split", choices=("test", "train"), help="only the episodes of this split")
+    args = ap.parse_args()
+    print(table(args.bench, args.split))
 
 
 if __name__ == "__main__":
