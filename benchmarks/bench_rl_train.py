@@ -25,16 +25,19 @@ import time
 from typing import Any
 
 
-def run(name: str, steps: int, variant: dict[str, Any]) -> str:
-    """One cut-short training run of config ``name`` changed by ``variant``: its figures."""
+def throughput_config(name: str, steps: int, variant: dict[str, Any] | None = None) -> Any:
+    """Shipped config ``name`` changed by ``variant``, cut to ``steps`` env steps for timing.
+
+    No evaluation, checkpoints, progress bar or TensorBoard, no wall limit: what is left is
+    ``learn`` itself. ``variant`` holds top-level config keys, and ``ppo`` for PPO keys.
+    """
     from corobot_env.baselines.rl.config import TrainConfig
-    from corobot_env.baselines.rl.train import train
     from corobot_env.data import DATA_DIR
 
-    change = dict(variant)
+    change = dict(variant or {})
     base = TrainConfig.from_file(DATA_DIR / "policies" / f"{name}.train.toml")
     ppo = dataclasses.replace(base.ppo, **change.pop("ppo", {}))
-    config = dataclasses.replace(
+    return dataclasses.replace(
         base,
         ppo=ppo,
         timesteps=steps,
@@ -45,6 +48,13 @@ def run(name: str, steps: int, variant: dict[str, Any]) -> str:
         tensorboard=False,
         **change,
     )
+
+
+def run(name: str, steps: int, variant: dict[str, Any]) -> str:
+    """One cut-short training run of config ``name`` changed by ``variant``: its figures."""
+    from corobot_env.baselines.rl.train import train
+
+    config = throughput_config(name, steps, variant)
     load0, cpu0 = os.getloadavg()[0], time.process_time()
     with tempfile.TemporaryDirectory() as out:
         result = train(config, out)

@@ -382,9 +382,9 @@ def rl_throughput(quick: bool) -> Section:
     import dataclasses
     import tempfile
 
-    from corobot_env.baselines.rl.config import TrainConfig
+    from bench_rl_train import throughput_config
+
     from corobot_env.baselines.rl.train import train
-    from corobot_env.data import DATA_DIR
 
     runs = (
         ("ppo-campus-easy", 4_096 if quick else 16_384, None),
@@ -392,17 +392,7 @@ def rl_throughput(quick: bool) -> Section:
     )
     lines = []
     for name, steps, only in runs:
-        shipped = DATA_DIR / "policies" / f"{name}.train.toml"
-        base = TrainConfig.from_file(shipped)
-        config = dataclasses.replace(
-            base,
-            timesteps=steps,
-            max_wall_s=0.0,
-            eval_freq=0,
-            checkpoint_freq=0,
-            progress_bar=False,
-            tensorboard=False,
-        )
+        config = throughput_config(name, steps)
         vec_envs = (only,) if only else tuple(dict.fromkeys((config.vec_env, "batched")))
         for vec_env in vec_envs:
             run = dataclasses.replace(config, vec_env=vec_env)
@@ -412,7 +402,7 @@ def rl_throughput(quick: bool) -> Section:
             cpu = time.process_time() - cpu0
             where = ", ".join(config.suites) if config.suites else config.suite
             lines.append(
-                f"`corobot train --config corobot_env/data/policies/{shipped.name} --vec-env "
+                f"`corobot train --config corobot_env/data/policies/{name}.train.toml --vec-env "
                 f"{vec_env}` cut to {steps:,} steps (no evaluation, checkpoints or TensorBoard), "
                 f"{run.n_envs} envs on {where}, PPO {run.ppo.n_epochs} epochs of "
                 f"{run.ppo.batch_size}-sample minibatches per {run.n_envs * run.ppo.n_steps:,} "
